@@ -1,0 +1,49 @@
+"""The one video/text encoder interface every reward and judge uses.
+
+An `Encoder` bundles pure functions over a params pytree:
+- `encode_video(params, frames)`: frames uint8 `[B, T, H, W, 3]` (raw 0-255 RGB, any H, W accepted by
+  the encoder's preprocessing) -> float32 `[B, D]`. Preprocessing (resize, crop, normalise) happens
+  inside and is documented per encoder.
+- `encode_text(params, tokens)`: int32 `[P, L]` -> float32 `[P, D]`.
+- `tokenize(texts)`: list of strings -> int32 numpy `[P, L]` (host side, done once per run).
+- `num_frames`: the clip length T the video tower expects (image encoders: 1, videos scored per frame).
+- `similarity`: "dot" (raw dot product, S3D/VideoCLIP) or "cosine" (normalised, CLIP-style).
+Both encode functions are jit-compatible and vmap-compatible.  `dtype` selects bf16 or fp32 compute.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Sequence
+
+import jax.numpy as jnp
+import numpy as np
+
+Params = Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Encoder:
+    name: str
+    init: Callable[[Any], Params]  # key -> params (random init, for tests and training from scratch)
+    encode_video: Callable[[Params, jnp.ndarray], jnp.ndarray]
+    encode_text: Callable[[Params, jnp.ndarray], jnp.ndarray]
+    tokenize: Callable[[Sequence[str]], np.ndarray]
+    num_frames: int
+    embed_dim: int
+    similarity: str = "dot"  # "dot" | "cosine"
+    min_size: int = 32  # smallest H/W accepted
+
+
+def check_frames(frames: jnp.ndarray, *, num_frames: int | None, min_size: int, name: str) -> None:
+    """Raise ValueError naming the expected layout when frames are not uint8 [B, T, H, W, 3]."""
+    shape = tuple(frames.shape)
+    expected = f"uint8 [B, {num_frames if num_frames else 'T'}, H, W, 3] with H, W >= {min_size}"
+    if frames.ndim != 5 or shape[-1] != 3:
+        raise ValueError(f"{name}: frames must be {expected}; got shape {shape}")
+    if frames.dtype != jnp.uint8:
+        raise ValueError(f"{name}: frames must be {expected}; got dtype {frames.dtype}")
+    if num_frames is not None and shape[1] != num_frames:
+        raise ValueError(f"{name}: frames must be {expected}; got T={shape[1]} in shape {shape}")
+    if shape[2] < min_size or shape[3] < min_size:
+        raise ValueError(f"{name}: frames must be {expected}; got H, W = {shape[2]}, {shape[3]}")

@@ -1,0 +1,1 @@
+"""robocot_jax.utils."""

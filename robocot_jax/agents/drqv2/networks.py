@@ -1,0 +1,124 @@
+"""DrQ-v2 networks (Flax linen): conv encoder, actor, twin critic, TruncatedNormal policy, std schedule.
+
+Shapes follow facebookresearch/drqv2: the encoder maps uint8 [B, 84, 84, 3*stack] (NHWC) through
+obs/255 - 0.5 and four 3x3 VALID convs (32 ch, strides 2,1,1,1, ReLU) to a 32*35*35 = 39,200 vector.
+State observations skip the conv encoder (identity); actor and critic then share the same heads: a trunk
+Linear->feature_dim, LayerNorm, tanh, then MLPs of `hidden_dim`.  Init is orthogonal (gain sqrt(2) for
+convs, 1 for linears), zero bias, as drqv2's `weight_init`.
+"""
+
+from __future__ import annotations
+
+import re
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+_LINEAR_INIT = dict(kernel_init=nn.initializers.orthogonal(1.0), bias_init=nn.initializers.zeros)
+_CONV_INIT = dict(kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)), bias_init=nn.initializers.zeros)
+_SCHEDULE = re.compile(r"^linear\(\s*([^,]+),\s*([^,]+),\s*([^,]+)\)$")
+ACTION_EPS = 1e-6
+
+
+class PixelEncoder(nn.Module):
+    """uint8 [B, H, W, C] -> float32 [B, 39200] at 84x84; trained by the critic loss only."""
+
+    @nn.compact
+    def __call__(self, obs: jnp.ndarray) -> jnp.ndarray:
+        x = obs.astype(jnp.float32) / 255.0 - 0.5
+        for stride in (2, 1, 1, 1):
+            x = nn.relu(nn.Conv(32, (3, 3), strides=(stride, stride), padding="VALID", **_CONV_INIT)(x))
+        return x.reshape(x.shape[0], -1)
+
+
+class StateEncoder(nn.Module):
+    """Identity for the 39-D state vector (no parameters); keeps one code path for both obs types."""
+
+    @nn.compact
+    def __call__(self, obs: jnp.ndarray) -> jnp.ndarray:
+        return obs.astype(jnp.float32)
+
+
+def _mlp(x: jnp.ndarray, hidden_dim: int, out_dim: int) -> jnp.ndarray:
+    x = nn.relu(nn.Dense(hidden_dim, **_LINEAR_INIT)(x))
+    x = nn.relu(nn.Dense(hidden_dim, **_LINEAR_INIT)(x))
+    return nn.Dense(out_dim, **_LINEAR_INIT)(x)
+
+
+def _trunk(x: jnp.ndarray, feature_dim: int) -> jnp.ndarray:
+    return jnp.tanh(nn.LayerNorm()(nn.Dense(feature_dim, **_LINEAR_INIT)(x)))
+
+
+class Actor(nn.Module):
+    """features -> tanh mean of the TruncatedNormal policy [B, A]."""
+
+    action_dim: int
+    feature_dim: int
+    hidden_dim: int
+
+    @nn.compact
+    def __call__(self, features: jnp.ndarray) -> jnp.ndarray:
+        return jnp.tanh(_mlp(_trunk(features, self.feature_dim), self.hidden_dim, self.action_dim))
+
+
+class Critic(nn.Module):
+    """(features, action) -> (Q1, Q2), each [B]."""
+
+    feature_dim: int
+    hidden_dim: int
+
+    @nn.compact
+    def __call__(self, features: jnp.ndarray, action: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+        h = jnp.concatenate([_trunk(features, self.feature_dim), action], axis=-1)
+        q1 = _mlp_named(h, self.hidden_dim, "q1")
+        q2 = _mlp_named(h, self.hidden_dim, "q2")
+        return q1[..., 0], q2[..., 0]
+
+
+def _mlp_named(x: jnp.ndarray, hidden_dim: int, name: str) -> jnp.ndarray:
+    x = nn.relu(nn.Dense(hidden_dim, name=f"{name}_0", **_LINEAR_INIT)(x))
+    x = nn.relu(nn.Dense(hidden_dim, name=f"{name}_1", **_LINEAR_INIT)(x))
+    return nn.Dense(1, name=f"{name}_2", **_LINEAR_INIT)(x)
+
+
+def parse_schedule(text: str) -> tuple[float, float, float]:
+    """'0.1' -> (0.1, 0.1, 1); 'linear(1.0,0.1,500000)' -> (1.0, 0.1, 500000)."""
+    match = _SCHEDULE.match(text.strip())
+    try:
+        if match:
+            start, end, duration = (float(g) for g in match.groups())
+            if duration <= 0:
+                raise ValueError
+            return start, end, duration
+        value = float(text)
+        return value, value, 1.0
+    except ValueError:
+        raise ValueError(
+            f"stddev_schedule must be a number like '0.1' or 'linear(start,end,steps)' with steps > 0; got {text!r}"
+        ) from None
+
+
+def stddev_at(schedule: str, step: jnp.ndarray) -> jnp.ndarray:
+    """Policy std at agent step `step` (a pure function of the step, jit-safe)."""
+    start, end, duration = parse_schedule(schedule)
+    mix = jnp.clip(jnp.asarray(step, jnp.float32) / duration, 0.0, 1.0)
+    return (1.0 - mix) * start + mix * end
+
+
+def sample_action(key: jax.Array, mean: jnp.ndarray, std: jnp.ndarray, clip: float | None) -> jnp.ndarray:
+    """drqv2 TruncatedNormal.sample: mean + clip(std * eps, +-clip), clamped to (-1, 1) straight-through."""
+    noise = std * jax.random.normal(key, mean.shape, mean.dtype)
+    if clip is not None:
+        noise = jnp.clip(noise, -clip, clip)
+    x = mean + noise
+    clamped = jnp.clip(x, -1.0 + ACTION_EPS, 1.0 - ACTION_EPS)
+    return x + jax.lax.stop_gradient(clamped - x)
+
+
+def log_prob(mean: jnp.ndarray, std: jnp.ndarray, action: jnp.ndarray) -> jnp.ndarray:
+    """Normal log-density summed over action dims [B] (drqv2's TruncatedNormal.log_prob is the Normal's)."""
+    std = jnp.broadcast_to(std, mean.shape)
+    z = (action - mean) / std
+    per_dim = -0.5 * z**2 - jnp.log(std) - 0.5 * jnp.log(2.0 * jnp.pi)
+    return per_dim.sum(-1)

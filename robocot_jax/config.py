@@ -1,0 +1,193 @@
+"""Typed run configuration (paper defaults) and the one CLI override scheme: `--section.field value`.
+
+Units: an *agent step* is one policy action; it is held for `action_repeat` env steps.  A *frame* is one
+env (simulator) step, i.e. frames = agent steps x action_repeat, as DrQ-v2 counts them.  The paper's
+1.1M-frame budget is therefore 550k agent steps at action repeat 2; one MetaWorld episode (500 env steps)
+is 500 frames and 250 agent steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import typing
+from typing import Any
+
+METHODS = ("robocot", "roboclip", "clip", "liv", "oracle")
+OBS_TYPES = ("state", "pixels")
+JUDGES = ("gt", "vlm", "encoder")
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentConfig:
+    """DrQ-v2 hyperparameters (RoboCoT/ROT code values, see REFERENCE.md)."""
+
+    lr: float = 1e-4
+    batch_size: int = 256
+    nstep: int = 3
+    discount: float = 0.99
+    hidden_dim: int = 1024
+    feature_dim: int = 50
+    critic_tau: float = 0.01
+    # "0.1" (RoboCoT code: fixed) or "linear(1.0,0.1,500000)" (DrQ-v2), in agent steps.
+    stddev_schedule: str = "0.1"
+    stddev_clip: float = 0.3
+    update_every_steps: int = 2
+    frame_stack: int = 3
+    image_size: int = 84
+    aug_pad: int = 4
+    bc_weight: float = 1.0  # lambda of the self-imitation term
+    bc_batch_size: int = 256
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplayConfig:
+    capacity: int = 150_000  # transitions (agent steps) per seed in the main buffer
+    success_capacity: int = 50_000  # transitions per seed in the success buffer D_E (not given by the paper)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run; every field is a CLI flag (`--task`, `--agent.lr`, `--replay.capacity`, ...)."""
+
+    task: str = "drawer-open-v3"
+    method: str = "robocot"
+    obs: str = "state"
+    seeds: tuple[int, ...] = (0,)
+    frames: int = 1_100_000
+    out: str = "runs/default"
+    envs_per_seed: int = 1  # parallel envs per seed; 1 keeps DrQ-v2's update-to-data ratio
+    action_repeat: int = 2
+    episode_frames: int = 0  # 0: the env's max_episode_steps (500 for MetaWorld)
+    seed_frames: int = 12_000  # uniform random actions, no updates, before this many frames
+    eval_every_frames: int = 20_000
+    eval_episodes: int = 20
+    checkpoint_every_frames: int = 100_000
+    keep_checkpoints: int = 2
+    judge: str = "gt"
+    # gt judge: success if the simulator's success flag was on for >= this many env steps, or at the end
+    success_min_steps: int = 10
+    success_bonus: float = 100.0  # added to the last reward of a judged-successful episode
+    render_size: int = 224  # frames rendered for the reward model (pixel obs use agent.image_size)
+    encoder: str = "default"  # encoder registry name for the video-text reward
+    video: bool = True  # write a video of one eval rollout per eval when rendering is available
+    agent: AgentConfig = AgentConfig()
+    replay: ReplayConfig = ReplayConfig()
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """'0-29' -> 0..29, '0,1,2' -> (0, 1, 2), '3' -> (3,)."""
+    try:
+        if "-" in text and "," not in text:
+            lo, hi = (int(x) for x in text.split("-"))
+            seeds = tuple(range(lo, hi + 1))
+        else:
+            seeds = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"--seeds must look like '0-29' or '0,1,2'; got {text!r}") from None
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ValueError(f"--seeds must name distinct non-negative seeds; got {text!r}")
+    return seeds
+
+
+def validate(cfg: TrainConfig) -> TrainConfig:
+    """Raise ValueError naming the bad value and what is allowed."""
+    checks = [
+        (cfg.method in METHODS, f"method must be one of {METHODS}; got {cfg.method!r}"),
+        (cfg.obs in OBS_TYPES, f"obs must be one of {OBS_TYPES}; got {cfg.obs!r}"),
+        (cfg.judge in JUDGES, f"judge must be one of {JUDGES}; got {cfg.judge!r}"),
+        (cfg.action_repeat >= 1, f"action_repeat must be >= 1; got {cfg.action_repeat}"),
+        (cfg.envs_per_seed >= 1, f"envs_per_seed must be >= 1; got {cfg.envs_per_seed}"),
+        (cfg.frames > 0, f"frames must be > 0; got {cfg.frames}"),
+        (cfg.agent.nstep >= 1, f"agent.nstep must be >= 1; got {cfg.agent.nstep}"),
+        (cfg.agent.update_every_steps >= 1, f"agent.update_every_steps must be >= 1; got {cfg.agent.update_every_steps}"),
+        (0 < cfg.agent.critic_tau <= 1, f"agent.critic_tau must be in (0, 1]; got {cfg.agent.critic_tau}"),
+        (cfg.agent.frame_stack >= 1, f"agent.frame_stack must be >= 1; got {cfg.agent.frame_stack}"),
+        (cfg.eval_episodes >= 1, f"eval_episodes must be >= 1; got {cfg.eval_episodes}"),
+        (cfg.keep_checkpoints >= 1, f"keep_checkpoints must be >= 1; got {cfg.keep_checkpoints}"),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ValueError(message)
+    from robocot_jax.agents.drqv2.networks import parse_schedule
+
+    parse_schedule(cfg.agent.stddev_schedule)  # raises on a bad schedule string
+    return cfg
+
+
+def to_dict(cfg: Any) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(data: dict, cls: type = TrainConfig) -> Any:
+    """Inverse of `to_dict`; unknown keys are an error naming them."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}; allowed: {sorted(names)}")
+    kwargs = {}
+    for key, value in data.items():
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint):
+            kwargs[key] = from_dict(value, hint)
+        elif typing.get_origin(hint) is tuple:
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+def _flat_fields(cls: type, prefix: str = "") -> list[tuple[str, type]]:
+    out = []
+    for name, hint in typing.get_type_hints(cls).items():
+        if dataclasses.is_dataclass(hint):
+            out += _flat_fields(hint, f"{prefix}{name}.")
+        else:
+            out.append((prefix + name, hint))
+    return out
+
+
+def _parse_value(key: str, hint: type, text: str) -> Any:
+    if key == "seeds":
+        return parse_seeds(text)
+    if hint is bool:
+        if text.lower() not in ("true", "false", "1", "0"):
+            raise ValueError(f"--{key} must be true or false; got {text!r}")
+        return text.lower() in ("true", "1")
+    try:
+        return hint(float(text)) if hint is int and "e" in text.lower() else hint(text)
+    except ValueError:
+        raise ValueError(f"--{key} must be {hint.__name__}; got {text!r}") from None
+
+
+def add_config_args(parser: argparse.ArgumentParser) -> None:
+    """One flag per config field (`--task`, `--agent.lr`); all default to None = keep the base value."""
+    for key, hint in _flat_fields(TrainConfig):
+        parser.add_argument(f"--{key}", dest=key, default=None, metavar=getattr(hint, "__name__", "SEEDS"))
+
+
+def apply_overrides(cfg: TrainConfig, args: argparse.Namespace) -> TrainConfig:
+    """Return cfg with every flag that was given applied."""
+    data = to_dict(cfg)
+    for key, hint in _flat_fields(TrainConfig):
+        text = getattr(args, key, None)
+        if text is None:
+            continue
+        *sections, leaf = key.split(".")
+        node = data
+        for section in sections:
+            node = node[section]
+        node[leaf] = _parse_value(key, hint, text)
+    return validate(from_dict(data))
+
+
+def save_json(cfg: TrainConfig, path) -> None:
+    with open(path, "w") as f:
+        json.dump(to_dict(cfg), f, indent=2)
+
+
+def load_json(path) -> TrainConfig:
+    with open(path) as f:
+        return validate(from_dict(json.load(f)))

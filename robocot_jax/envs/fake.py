@@ -1,0 +1,96 @@
+"""A tiny pure-JAX reaching env with the MJX MetaWorld env's API, for fast tests of the trainer.
+
+`FakeReachEnv`: a point "hand" moves in the unit cube by 0.05 * action[:3]; the goal is random per reset.
+reward = -||hand - goal|| (dense), success = distance < 0.08.  obs is the MetaWorld-shaped 39-D vector
+(hand xyz, gripper, goal xyz in the last three slots, zeros elsewhere).  `render(data, size)` draws the
+hand (red) and goal (green) seen from above as uint8 [size, size, 3], pure JAX (jit/vmap-able).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+OBS_SIZE = 39
+ACTION_SIZE = 4
+SUCCESS_RADIUS = 0.08
+
+
+@flax.struct.dataclass
+class FakeData:
+    hand: jnp.ndarray  # [3]
+    goal: jnp.ndarray  # [3]
+    gripper: jnp.ndarray  # []
+    time: jnp.ndarray  # [] env steps since reset
+
+
+@flax.struct.dataclass
+class State:
+    data: FakeData
+    obs: jnp.ndarray
+    reward: jnp.ndarray
+    done: jnp.ndarray
+    truncation: jnp.ndarray
+    success: jnp.ndarray
+    metrics: dict = flax.struct.field(default_factory=dict)
+    info: dict = flax.struct.field(default_factory=dict)
+
+
+def _obs(data: FakeData) -> jnp.ndarray:
+    obs = jnp.zeros((OBS_SIZE,), jnp.float32)
+    obs = obs.at[0:3].set(data.hand).at[3].set(data.gripper)
+    return obs.at[-3:].set(data.goal)
+
+
+@dataclasses.dataclass(frozen=True)
+class FakeReachEnv:
+    max_episode_steps: int = 40
+    observation_size: int = OBS_SIZE
+    action_size: int = ACTION_SIZE
+
+    def _state(self, data: FakeData) -> State:
+        distance = jnp.linalg.norm(data.hand - data.goal)
+        return State(
+            data=data,
+            obs=_obs(data),
+            reward=-distance,
+            done=jnp.zeros((), bool),
+            truncation=data.time >= self.max_episode_steps,
+            success=distance < SUCCESS_RADIUS,
+            metrics={"distance": distance},
+            info={},
+        )
+
+    def reset(self, key: jax.Array) -> State:
+        k_hand, k_goal = jax.random.split(key)
+        hand = jax.random.uniform(k_hand, (3,), minval=0.3, maxval=0.7)
+        goal = jax.random.uniform(k_goal, (3,), minval=0.1, maxval=0.9)
+        return self._state(FakeData(hand, goal, jnp.zeros(()), jnp.zeros((), jnp.int32)))
+
+    def step(self, state: State, action: jnp.ndarray) -> State:
+        action = jnp.clip(action, -1.0, 1.0)
+        data = state.data
+        hand = jnp.clip(data.hand + 0.05 * action[:3], 0.0, 1.0)
+        return self._state(data.replace(hand=hand, gripper=action[3], time=data.time + 1))
+
+    def render(self, data: FakeData, size: int = 84) -> jnp.ndarray:
+        """Top view: grey floor, green goal disc, red hand disc whose radius grows with height."""
+        grid = (jnp.arange(size) + 0.5) / size
+        yy, xx = jnp.meshgrid(grid, grid, indexing="ij")
+
+        def disc(center, radius):
+            return ((xx - center[0]) ** 2 + (yy - center[1]) ** 2) < radius**2
+
+        image = jnp.full((size, size, 3), 90, jnp.uint8)
+        image = jnp.where(disc(data.goal, 0.06)[..., None], jnp.array([40, 200, 40], jnp.uint8), image)
+        hand = disc(data.hand, 0.04 + 0.04 * data.hand[2])[..., None]
+        return jnp.where(hand, jnp.array([220, 40, 40], jnp.uint8), image)
+
+
+def make(name: str = "fake-reach", **kwargs) -> FakeReachEnv:
+    if name != "fake-reach":
+        raise ValueError(f"fake env name must be 'fake-reach'; got {name!r}")
+    return FakeReachEnv(**kwargs)

@@ -1,1 +1,39 @@
-"""robocot_jax.encoders."""
+"""Encoder registry: `get_encoder(name, **kw) -> Encoder`, `load_encoder(name, checkpoint_dir, **kw)`.
+
+`ENCODERS` maps a name to the module that implements it.  Each module defines
+- `make_encoder(**kw) -> Encoder` (architecture + tokenizer; random params come from `encoder.init(key)`),
+- `load_encoder(checkpoint_dir, **kw) -> (Encoder, params)` (pretrained weights from a folder).
+Modules are imported lazily, so a missing optional encoder fails only when asked for.
+Register a new encoder with one line below.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from robocot_jax.encoders.base import Encoder, check_frames
+
+ENCODERS: dict[str, str] = {
+    "clip": "robocot_jax.encoders.clip",
+    "default": "robocot_jax.encoders.small",
+}
+
+
+def _module(name: str):
+    if name not in ENCODERS:
+        raise ValueError(f"unknown encoder {name!r}; registered: {sorted(ENCODERS)}")
+    return importlib.import_module(ENCODERS[name])
+
+
+def get_encoder(name: str, **kw: Any) -> Encoder:
+    """The named encoder (architecture, tokenizer) built with the module's keyword options."""
+    return _module(name).make_encoder(**kw)
+
+
+def load_encoder(name: str, checkpoint_dir: str, **kw: Any) -> tuple[Encoder, Any]:
+    """(Encoder, params) with pretrained weights from `checkpoint_dir`."""
+    return _module(name).load_encoder(checkpoint_dir, **kw)
+
+
+__all__ = ["ENCODERS", "Encoder", "check_frames", "get_encoder", "load_encoder"]

@@ -1,0 +1,129 @@
+"""`python -m robocot_jax.planner decompose|judge-eval ...`
+
+decompose   --task T [--backend library|vlm] [--image FRAME.png] [--out FILE]: print / write the prompt set.
+judge-eval  --task T --judge gt|encoder|vlm --episodes N [--json FILE|-]: precision / recall against gt.
+VLM settings come from ROBOCOT_VLM_BASE_URL / ROBOCOT_VLM_MODEL / ROBOCOT_VLM_API_KEY (or OPENAI_API_KEY);
+--base-url and --model override them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
+
+
+def _add_vlm_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1")
+    parser.add_argument("--model", help="VLM model name (default: $ROBOCOT_VLM_MODEL or gpt-4o)")
+    parser.add_argument("--timeout", type=float, help="seconds per request (default 60)")
+    parser.add_argument("--max-retries", type=int, help="retries after the first try (default 3)")
+
+
+def _vlm_client(args):
+    from robocot_jax.planner.vlm_client import VLMClient, VLMConfig
+
+    return VLMClient(VLMConfig.from_env(base_url=args.base_url, model=args.model, timeout_s=args.timeout,
+                                        max_retries=args.max_retries))
+
+
+def _write(text: str, out: str | None) -> None:
+    if out in (None, "-"):
+        print(text)
+    else:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_text(text + "\n")
+        print(f"wrote {out}", file=sys.stderr)
+
+
+def _decompose(args) -> int:
+    from robocot_jax.planner.decompose import decompose, load_image
+
+    image = load_image(args.image) if args.image else None
+    client = _vlm_client(args) if args.backend == "vlm" else None
+    prompts = decompose(args.task, backend=args.backend, image=image, instruction=args.instruction, client=client)
+    _write(json.dumps(prompts.to_dict(), indent=1), args.out)
+    return 0
+
+
+def _encoder_judge_cfg(args) -> dict:
+    try:
+        from robocot_jax.encoders import get_encoder
+    except ImportError as err:
+        raise SystemExit(f"judge-eval --judge encoder needs robocot_jax.encoders.get_encoder: {err}") from err
+    loaded = get_encoder(args.encoder)
+    if not (isinstance(loaded, tuple) and len(loaded) == 2):
+        raise SystemExit(f"get_encoder({args.encoder!r}) must return (Encoder, params); got {type(loaded).__name__}")
+    encoder, params = loaded
+    return {"encoder": encoder, "params": params, "threshold": args.threshold}
+
+
+def _judge_eval(args) -> int:
+    setup_rendering()
+    from robocot_jax.planner.judge_eval import evaluate_judge, parse_mix
+    from robocot_jax.planner.judges import make_judge
+    from robocot_jax.planner.rollouts import MetaWorldRollouts
+
+    if args.judge == "encoder":
+        enable_compilation_cache()
+        cfg = _encoder_judge_cfg(args)
+    elif args.judge == "vlm":
+        cfg = {"client": _vlm_client(args), "fallback": None if args.fallback == "none" else args.fallback}
+    else:
+        cfg = {}
+    judge = make_judge(args.judge, **cfg)
+    source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps)
+    report = evaluate_judge(judge, source, args.task, episodes=args.episodes, mix=parse_mix(args.mix), seed=args.seed)
+    source.close()
+    print(report.table())
+    if args.json:
+        _write(json.dumps(report.to_dict(), indent=1), args.json)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m robocot_jax.planner", description=__doc__.split("\n")[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log retries, cache hits and fallbacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+    dec = sub.add_parser("decompose", help="print or write a task's prompt set")
+    dec.add_argument("--task", required=True, help="MetaWorld v3 task, e.g. drawer-open-v3")
+    dec.add_argument("--backend", choices=("library", "vlm"), default="library")
+    dec.add_argument("--image", help="scene image (PNG/JPEG) sent to the vlm backend")
+    dec.add_argument("--instruction", help="coarse instruction for the vlm backend (default: the library's)")
+    dec.add_argument("--out", help="write JSON here instead of stdout")
+    _add_vlm_args(dec)
+    ev = sub.add_parser("judge-eval", help="precision / recall of a judge against the simulator's flag")
+    ev.add_argument("--task", required=True)
+    ev.add_argument("--judge", choices=("gt", "encoder", "vlm"), required=True)
+    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--mix", default="expert=0.4,noisy-expert=0.2,random=0.4", help="policy=weight,...")
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--camera", default="corner2", help="MetaWorld camera for the final frame")
+    ev.add_argument("--size", type=int, default=128, help="final frame height = width")
+    ev.add_argument("--max-steps", type=int, help="episode length (default: the env's 500)")
+    ev.add_argument("--fallback", choices=("gt", "none"), default="gt", help="vlm judge's fallback on API failure")
+    ev.add_argument("--encoder", default="s3d", help="encoder judge: name for robocot_jax.encoders.get_encoder")
+    ev.add_argument("--threshold", type=float, default=0.5, help="encoder judge: P(success) threshold")
+    ev.add_argument("--json", help="also write the report as JSON to this file ('-' = stdout)")
+    _add_vlm_args(ev)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from robocot_jax.planner.vlm_client import VLMError
+
+    try:
+        return _decompose(args) if args.command == "decompose" else _judge_eval(args)
+    except (ValueError, VLMError) as err:  # LibraryError and VLM*Error included
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,77 @@
+"""Robot chain-of-thought decomposer: a task's coarse instruction -> sub-goal, failure and success prompts.
+
+Two backends, one result type (`PromptSet`):
+- `library`: the hand-written entry from `assets/prompts/library.json` (offline, the default);
+- `vlm`: asks an OpenAI-compatible VLM with `templates/decompose_v1.txt` (text plus an optional scene
+  image), parses the answer, and caches it on disk keyed by model, template hash, task, instruction and
+  image hash, so the same run later needs no network.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from robocot_jax.planner.cache import AnswerCache, text_digest
+from robocot_jax.planner.library import PromptSet, get_prompts, read_template
+from robocot_jax.planner.parsing import parse_decomposition
+from robocot_jax.planner.vlm_client import VLMClient, image_digest, user_message
+
+log = logging.getLogger(__name__)
+
+BACKENDS = ("library", "vlm")
+DECOMPOSE_TEMPLATE = "decompose_v1.txt"
+
+
+def decomposition_request(task: str, instruction: str, template: str = DECOMPOSE_TEMPLATE) -> tuple[str, str]:
+    """(filled prompt text, template digest) for one task."""
+    text = read_template(template)
+    return text.format(task=task, instruction=instruction), text_digest(text)
+
+
+def decompose(
+    task: str,
+    *,
+    backend: str = "library",
+    image: np.ndarray | None = None,
+    instruction: str | None = None,
+    client: VLMClient | None = None,
+    cache: AnswerCache | None = None,
+    template: str = DECOMPOSE_TEMPLATE,
+) -> PromptSet:
+    """The prompt set for `task`. `vlm` uses the library's instruction unless `instruction` is given."""
+    if backend not in BACKENDS:
+        raise ValueError(f"decompose backend must be one of {BACKENDS}; got {backend!r}")
+    entry = get_prompts(task)  # also rejects unknown task names
+    if backend == "library":
+        if image is not None:
+            log.info("decompose: --image is only used by the vlm backend; ignored for the library")
+        return entry
+    instruction = instruction or entry.instruction
+    client = client or VLMClient()
+    cache = cache or AnswerCache("decompose")
+    prompt, template_hash = decomposition_request(task, instruction, template)
+    fields = {"model": client.config.model, "template": template_hash, "task": task,
+              "instruction": instruction, "image": image_digest(image) if image is not None else None}
+    source = f"vlm:{client.config.model}"
+    answer = cache.get(fields)
+    if answer is not None:
+        log.info("decompose: %s answered from the cache %s", task, cache.path(fields))
+        return parse_decomposition(answer, task=task, instruction=instruction, source=source)
+    images = [image] if image is not None else []
+    answer = client.chat([user_message(prompt, images)])
+    prompts = parse_decomposition(answer, task=task, instruction=instruction, source=source)
+    cache.put(fields, answer)  # only answers that parse are kept
+    return prompts
+
+
+def load_image(path: str) -> np.ndarray:
+    """An image file (PNG/JPEG) as uint8 [H, W, 3] RGB."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as img:
+            return np.asarray(img.convert("RGB"), dtype=np.uint8)
+    except (FileNotFoundError, UnidentifiedImageError) as err:
+        raise ValueError(f"--image must be a readable PNG or JPEG file; got {path!r} ({err})") from err

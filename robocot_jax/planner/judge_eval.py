@@ -1,0 +1,111 @@
+"""Judge evaluation: how well does a judge's verdict on final frames agree with the simulator's flag?
+
+Rolls out a mix of scripted-expert, noisy-expert and random episodes from a `RolloutSource`, judges all
+final frames in one batch, and reports precision, recall and accuracy against the `gt` flags (the
+paper's "is GPT-4V robust" question, for any judge), overall and per policy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, Mapping
+
+import numpy as np
+
+from robocot_jax.planner.judges import Judge
+from robocot_jax.planner.rollouts import POLICIES, Episode, RolloutSource
+
+DEFAULT_MIX = {"expert": 0.4, "noisy-expert": 0.2, "random": 0.4}
+
+
+def parse_mix(text: str) -> dict[str, float]:
+    """"expert=0.5,random=0.5" -> {"expert": 0.5, "random": 0.5} (weights need not sum to 1)."""
+    mix: dict[str, float] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, _, weight = part.partition("=")
+        if name not in POLICIES:
+            raise ValueError(f"--mix policy must be one of {POLICIES}; got {name!r} in {text!r}")
+        try:
+            mix[name] = float(weight)
+        except ValueError:
+            raise ValueError(f"--mix weight for {name!r} must be a number; got {weight!r}") from None
+    if not mix or any(w < 0 for w in mix.values()) or sum(mix.values()) <= 0:
+        raise ValueError(f"--mix needs policy=weight pairs with weights >= 0 and a positive sum; got {text!r}")
+    return mix
+
+
+def episode_plan(episodes: int, mix: Mapping[str, float] = DEFAULT_MIX) -> list[str]:
+    """Policies for `episodes` episodes in proportion to `mix` (largest remainder), interleaved."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1; got {episodes!r}")
+    total = sum(mix.values())
+    exact = {p: episodes * w / total for p, w in mix.items()}
+    counts = {p: int(math.floor(x)) for p, x in exact.items()}
+    for p in sorted(exact, key=lambda p: counts[p] - exact[p])[: episodes - sum(counts.values())]:
+        counts[p] += 1
+    plan: list[str] = []
+    while len(plan) < episodes:
+        for p in mix:
+            if counts[p] > 0:
+                plan.append(p)
+                counts[p] -= 1
+    return plan
+
+
+def agreement(predicted: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
+    """Confusion counts and precision / recall / accuracy (None where undefined: no positives)."""
+    predicted, truth = np.asarray(predicted, bool), np.asarray(truth, bool)
+    tp = int(np.sum(predicted & truth))
+    fp = int(np.sum(predicted & ~truth))
+    fn = int(np.sum(~predicted & truth))
+    tn = int(np.sum(~predicted & ~truth))
+    n = tp + fp + fn + tn
+    return {"n": n, "tp": tp, "fp": fp, "fn": fn, "tn": tn,
+            "precision": tp / (tp + fp) if tp + fp else None,
+            "recall": tp / (tp + fn) if tp + fn else None,
+            "accuracy": (tp + tn) / n if n else None}
+
+
+@dataclasses.dataclass(frozen=True)
+class JudgeEvalReport:
+    task: str
+    judge: str
+    overall: dict[str, Any]
+    per_policy: dict[str, dict[str, Any]]
+    rollout_s: float
+    judge_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def table(self) -> str:
+        def fmt(x):
+            return "-" if x is None else f"{x:.3f}"
+
+        head = f"{'episodes':<14}{'n':>4}{'gt+':>5}{'tp':>5}{'fp':>5}{'fn':>5}{'tn':>5}" \
+               f"{'precision':>11}{'recall':>8}{'accuracy':>10}"
+        rows = [f"judge-eval  task={self.task}  judge={self.judge}  (against the simulator's success flag)", head]
+        for name, m in [*self.per_policy.items(), ("all", self.overall)]:
+            rows.append(f"{name:<14}{m['n']:>4}{m['tp'] + m['fn']:>5}{m['tp']:>5}{m['fp']:>5}{m['fn']:>5}"
+                        f"{m['tn']:>5}{fmt(m['precision']):>11}{fmt(m['recall']):>8}{fmt(m['accuracy']):>10}")
+        rows.append(f"rollouts {self.rollout_s:.1f}s, judging {self.judge_s:.1f}s")
+        return "\n".join(rows)
+
+
+def evaluate_judge(judge: Judge, source: RolloutSource, task: str, *, episodes: int,
+                   mix: Mapping[str, float] = DEFAULT_MIX, seed: int = 0) -> JudgeEvalReport:
+    """Roll out `episodes` episodes (seeds seed, seed+1, ...), judge their final frames, compare to gt."""
+    start = time.perf_counter()
+    rolled: list[Episode] = [source.rollout(task, policy, seed + i) for i, policy in enumerate(episode_plan(episodes, mix))]
+    rollout_s = time.perf_counter() - start
+    frames = np.stack([ep.final_frame for ep in rolled])
+    truth = np.array([ep.success for ep in rolled], bool)
+    start = time.perf_counter()
+    verdict = judge(frames, task, sim_success=truth)
+    judge_s = time.perf_counter() - start
+    policies = np.array([ep.policy for ep in rolled])
+    per_policy = {p: agreement(verdict.success[policies == p], truth[policies == p])
+                  for p in mix if np.any(policies == p)}
+    return JudgeEvalReport(task, judge.name, agreement(verdict.success, truth), per_policy, rollout_s, judge_s)

@@ -1,0 +1,112 @@
+"""Episode sources for judge evaluation: final frames plus the simulator's success flag.
+
+`RolloutSource` is the pluggable part: anything with `rollout(task, policy, seed) -> Episode`. The one here,
+`MetaWorldRollouts`, runs MetaWorld's own gym env (CPU MuJoCo, `render_mode="rgb_array"`; set
+`MUJOCO_GL=osmesa` without a GPU) with its scripted experts from `metaworld.policies`; the MJX env can be
+plugged in later behind the same protocol. Policies: "expert", "noisy-expert" (Gaussian action noise, so
+some episodes fail) and "random" (uniform actions).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import numpy as np
+
+POLICIES = ("expert", "noisy-expert", "random")
+# Tasks whose expert class name does not follow Sawyer<CamelCase>V3Policy.
+_POLICY_NAME_EXCEPTIONS = {"peg-insert-side-v3": "SawyerPegInsertionSideV3Policy"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    task: str
+    policy: str
+    seed: int
+    final_frame: np.ndarray  # uint8 [H, W, 3]
+    success: bool  # the simulator's flag at the final step (the state the final frame shows)
+    ever_success: bool  # success at any step
+    steps: int
+
+
+class RolloutSource(Protocol):
+    def rollout(self, task: str, policy: str, seed: int) -> Episode: ...
+
+
+def expert_policy(task: str):
+    """The MetaWorld scripted expert for `task` (e.g. SawyerDrawerOpenV3Policy for drawer-open-v3)."""
+    import metaworld.policies as policies
+
+    if task in _POLICY_NAME_EXCEPTIONS:
+        class_name = _POLICY_NAME_EXCEPTIONS[task]
+    else:
+        stem = task.removesuffix("-v3")
+        class_name = "Sawyer" + "".join(part.capitalize() for part in stem.split("-")) + "V3Policy"
+    if not hasattr(policies, class_name):
+        raise ValueError(f"no MetaWorld expert {class_name!r} for task {task!r}")
+    return getattr(policies, class_name)()
+
+
+@dataclasses.dataclass
+class MetaWorldRollouts:
+    """Rollouts in `metaworld`'s gym env, rendering only the final frame (`camera`, `height` x `width`)."""
+
+    camera: str = "corner2"
+    height: int = 128
+    width: int = 128
+    max_steps: int | None = None  # None: the env's max_path_length (500)
+    noise_std: float = 0.5  # for "noisy-expert", in action units ([-1, 1])
+
+    def __post_init__(self):
+        if self.height < 16 or self.width < 16:
+            raise ValueError(f"render size must be >= 16; got {self.height}x{self.width}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1 or None; got {self.max_steps!r}")
+        self._envs: dict[str, object] = {}
+
+    def _env(self, task: str):
+        if task not in self._envs:
+            import metaworld
+
+            if task not in metaworld.ALL_V3_ENVIRONMENTS:
+                raise ValueError(f"unknown MetaWorld task {task!r}; known: {', '.join(metaworld.ALL_V3_ENVIRONMENTS)}")
+            env = metaworld.ALL_V3_ENVIRONMENTS[task](render_mode="rgb_array", camera_name=self.camera,
+                                                      width=self.width, height=self.height)
+            # A single-task env with a fresh, seeded goal each reset (what the MT1 wrapper does per task).
+            env._partially_observable = False  # the experts read the goal from the observation
+            env._freeze_rand_vec = False
+            env._set_task_called = True
+            env.seeded_rand_vec = True
+            self._envs[task] = env
+        return self._envs[task]
+
+    def rollout(self, task: str, policy: str, seed: int) -> Episode:
+        if policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}; got {policy!r}")
+        env = self._env(task)
+        env.seed(seed)
+        rng = np.random.default_rng(seed)
+        expert = expert_policy(task) if policy != "random" else None
+        obs, _ = env.reset()
+        horizon = min(self.max_steps or env.max_path_length, env.max_path_length)
+        success = ever = False
+        for _ in range(horizon):
+            if expert is None:
+                action = rng.uniform(-1.0, 1.0, size=env.action_space.shape)
+            else:
+                action = expert.get_action(obs)
+                if policy == "noisy-expert":
+                    action = action + rng.normal(0.0, self.noise_std, size=action.shape)
+            obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0).astype(np.float32))
+            success = bool(info["success"])
+            ever = ever or success
+            if terminated or truncated:
+                break
+        frame = np.ascontiguousarray(env.render(), dtype=np.uint8)
+        return Episode(task, policy, seed, frame, success, ever, env.curr_path_length)
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()

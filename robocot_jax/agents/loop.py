@@ -1,0 +1,163 @@
+"""The host side of training: builds the device programs, runs iterations, evaluates, logs, checkpoints.
+
+Order per iteration: collect -> (render) reward + judge -> store -> train (once frames >= seed_frames)
+-> eval (every eval_every_frames, and at frame 0 and at the end) -> checkpoint (every
+checkpoint_every_frames and at the end).  Checkpoints hold everything that decides the future (agent,
+optimizers, both replays, keys, counters), so a resumed run reproduces an uninterrupted one exactly.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+from tqdm import tqdm
+
+from robocot_jax import replay
+from robocot_jax.agents import adapters
+from robocot_jax.agents.drqv2.agent import Agent
+from robocot_jax.agents.trainer import Programs
+from robocot_jax.config import TrainConfig, to_dict
+from robocot_jax.utils.checkpoint import Checkpointer
+from robocot_jax.utils.logging import MetricsLog, plot_success_curve
+from robocot_jax.utils.video import write_video
+
+
+class NonFiniteError(RuntimeError):
+    """A loss or reward became NaN/inf; the message names the frame, agent step and seed(s)."""
+
+
+def build_programs(cfg: TrainConfig, check_memory: bool = True) -> Programs:
+    env = adapters.make_env(cfg)
+    steps = adapters.episode_len(cfg, env)
+    pixels = cfg.obs == "pixels"
+    common = dict(
+        episode_len=steps,
+        obs_shape=(cfg.agent.image_size, cfg.agent.image_size, 3) if pixels else (env.observation_size,),
+        obs_dtype="uint8" if pixels else "float32",
+        action_dim=env.action_size,
+        frame_stack=cfg.agent.frame_stack if pixels else 1,
+        nstep=cfg.agent.nstep,
+        discount=cfg.agent.discount,
+    )
+    if steps < cfg.agent.nstep:
+        raise ValueError(f"episodes of {steps} agent steps are shorter than agent.nstep {cfg.agent.nstep}")
+    main_spec = replay.ReplaySpec.from_capacity(cfg.replay.capacity, **common)
+    success_spec = replay.ReplaySpec.from_capacity(cfg.replay.success_capacity, **common)
+    if check_memory:
+        replay.check_fits([main_spec, success_spec], len(cfg.seeds))
+    return Programs(
+        cfg=cfg,
+        env=env,
+        agent=Agent(cfg.agent, cfg.obs, env.action_size),
+        replay_spec=main_spec,
+        success_spec=success_spec,
+        observe=adapters.observe_fn(cfg, env),
+        render_state=adapters.render_state_fn(env),
+    )
+
+
+def _check_finite(what: str, values: np.ndarray, seeds, frame: int, agent_step: int) -> str | None:
+    bad = ~np.isfinite(np.asarray(values).reshape(len(seeds), -1)).all(-1)
+    if bad.any():
+        return f"non-finite {what} at frame {frame} (agent step {agent_step}), seed(s) {list(np.array(seeds)[bad])}"
+    return None
+
+
+def _flat_frames(renderer, render_state) -> np.ndarray:
+    """render_state [S, N, T+1, ...] -> frames [S, N, T, H, W, 3] after each agent step."""
+    after = jax.tree.map(lambda x: np.asarray(x)[:, :, 1:], render_state)
+    s, n = jax.tree.leaves(after)[0].shape[:2]
+    flat = jax.tree.map(lambda x: x.reshape(s * n, *x.shape[2:]), after)
+    frames = renderer(flat)
+    return frames.reshape(s, n, *frames.shape[1:])
+
+
+def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
+    programs = build_programs(cfg)
+    seeds = np.array(cfg.seeds)
+    ts = jax.jit(jax.vmap(programs.init_seed))(seeds)
+    ckpt = Checkpointer(out / "checkpoints", cfg.keep_checkpoints)
+    train_log, eval_log = MetricsLog(out, "train"), MetricsLog(out, "eval")
+    counters = {"frames": 0, "next_eval": 0, "next_ckpt": cfg.checkpoint_every_frames}
+    if resume:
+        ts, meta = ckpt.restore(ts)
+        counters = meta["counters"]
+        train_log.truncate(counters["frames"])
+        eval_log.truncate(counters["frames"])
+        print(f"resumed {out} at frame {counters['frames']}")
+    rewarder, reward_desc = adapters.make_rewarder(cfg, programs.env)
+    judge = adapters.gt_judge(cfg)
+    renderer = adapters.host_renderer(programs.env, cfg.render_size) if adapters.needs_frames(cfg) else None
+    frames_per_iter = cfg.envs_per_seed * programs.episode_len * cfg.action_repeat
+    print(f"task {cfg.task} | method {reward_desc} | obs {cfg.obs} | seeds {list(cfg.seeds)} | "
+          f"{cfg.frames} frames = {frames_per_iter} per iteration ({cfg.envs_per_seed} env(s)/seed x "
+          f"{programs.episode_len} agent steps x action repeat {cfg.action_repeat}) | judge {cfg.judge} | "
+          f"replay {programs.replay_spec.num_episodes} + D_E {programs.success_spec.num_episodes} episode slots/seed")
+
+    def save(meta_extra=None):
+        ckpt.save(counters["frames"], ts, {"counters": counters, "config": to_dict(cfg), **(meta_extra or {})})
+
+    def stop(message: str):
+        save({"stopped": message})
+        raise NonFiniteError(f"{message}; checkpoint saved at frame {counters['frames']} in {out / 'checkpoints'}")
+
+    def evaluate():
+        returns, traj = programs.evaluate(ts)
+        success = judge(np.asarray(traj.success_steps))
+        for i, seed in enumerate(cfg.seeds):
+            eval_log.write({"frame": counters["frames"], "seed": int(seed), "success_rate": float(success[i].mean()),
+                            "return": float(np.asarray(returns)[i].mean())})
+        plot_success_curve(eval_log.rows(), out / "success_curve.png", f"{cfg.task} {cfg.method} {cfg.obs}")
+        if cfg.video:
+            try:
+                one = jax.tree.map(lambda x: np.asarray(x)[:1, :1], traj.render_state)
+                frames = _flat_frames(adapters.host_renderer(programs.env, cfg.render_size), one)[0, 0]
+                write_video(out / "videos" / f"eval_{counters['frames']:08d}", frames)
+            except (ImportError, RuntimeError) as err:
+                print(f"no eval video: {err}")
+        return float(success.mean())
+
+    (out / "videos").mkdir(exist_ok=True)
+    bar = tqdm(total=cfg.frames, initial=counters["frames"], unit="frame", dynamic_ncols=True)
+    eval_success = float("nan")
+    start, start_frames = time.time(), counters["frames"]
+    if counters["frames"] >= counters["next_eval"]:
+        eval_success = evaluate()
+        counters["next_eval"] += cfg.eval_every_frames
+    while counters["frames"] < cfg.frames:
+        ts, traj = programs.collect(ts, counters["frames"] < cfg.seed_frames)
+        frames = _flat_frames(renderer, traj.render_state) if renderer else None
+        rewards = rewarder(traj, frames)
+        step = int(np.asarray(ts.agent_step)[0])
+        if problem := _check_finite("reward", rewards, cfg.seeds, counters["frames"], step):
+            stop(problem)
+        judged = judge(np.asarray(traj.success_steps))
+        ts = programs.store(ts, traj, rewards, judged)
+        counters["frames"] += frames_per_iter
+        row = {"frame": counters["frames"], "agent_step": step, "episode_env_return": float(traj.env_reward.sum(-1).mean()),
+               "episode_reward": float(rewards.sum(-1).mean()), "judged_success": float(judged.mean()),
+               "success_buffer_episodes": float(np.asarray(ts.success.count).mean())}
+        if counters["frames"] >= cfg.seed_frames:
+            ts, metrics = programs.train(ts)
+            for key, value in metrics.items():
+                if problem := _check_finite(key, value, cfg.seeds, counters["frames"], step):
+                    stop(problem)
+                row[key] = float(np.asarray(value).mean())
+        fps = (counters["frames"] - start_frames) / max(time.time() - start, 1e-9)
+        train_log.write({**row, "frames_per_s": fps})
+        if counters["frames"] >= counters["next_eval"] or counters["frames"] >= cfg.frames:
+            eval_success = evaluate()
+            counters["next_eval"] += cfg.eval_every_frames
+        if counters["frames"] >= counters["next_ckpt"] or counters["frames"] >= cfg.frames:
+            counters["next_ckpt"] += cfg.checkpoint_every_frames
+            save()
+        bar.update(frames_per_iter)
+        bar.set_postfix(fps=f"{fps:.0f}", eval_success=f"{eval_success:.2f}")
+    bar.close()
+    ckpt.close()
+    last = [row for row in eval_log.rows() if row["frame"] == counters["frames"]]
+    return {"frames": counters["frames"], "final_eval_success": {r["seed"]: r["success_rate"] for r in last},
+            "out": str(out), "reward": reward_desc}

@@ -1,0 +1,187 @@
+"""Device programs of the training loop, each ONE jitted function vmapped over seeds.
+
+  collect(ts, random)   scan over an episode of all envs of all seeds (uniform random actions while
+                        `random`, else the sampled policy); each action is held `action_repeat` env steps
+  store(ts, traj, r, j) add episodes to the replay (rewards r, +bonus on the last step where judged j)
+                        and the judged ones to the success buffer D_E
+  train(ts)             scan of `updates_per_iteration` fused DrQ-v2 + self-imitation updates
+  evaluate(ts)          deterministic (policy mean) episodes; returns per-episode return and success
+The per-seed PRNG key lives in the state and is split by each program, so runs resume exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import Any, Callable
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+from robocot_jax import replay
+from robocot_jax.agents.drqv2.agent import Agent, AgentState
+from robocot_jax.config import TrainConfig
+
+
+@flax.struct.dataclass
+class TrainingState:
+    agent: AgentState
+    replay: replay.ReplayState
+    success: replay.ReplayState  # D_E
+    key: jax.Array  # this seed's PRNGKey (raw uint32[2])
+    agent_step: jnp.ndarray  # agent steps taken so far by this seed (all its envs)
+
+
+@flax.struct.dataclass
+class Trajectory:
+    obs: jnp.ndarray  # [N, T+1, *obs_shape]: state vectors or single pixel frames, o_0..o_T
+    action: jnp.ndarray  # [N, T, A]
+    env_reward: jnp.ndarray  # [N, T] summed over the action repeat
+    success_steps: jnp.ndarray  # [N, T] env steps (of the repeat) with the simulator success flag on
+    env_discount: jnp.ndarray  # [N, T] 0 at a true terminal step (not at a time-limit truncation)
+    render_state: Any  # [N, T+1, ...] what the renderer needs (physics state)
+
+
+@dataclasses.dataclass(frozen=True)
+class Programs:
+    cfg: TrainConfig
+    env: Any
+    agent: Agent
+    replay_spec: replay.ReplaySpec
+    success_spec: replay.ReplaySpec
+    observe: Callable  # env state -> single observation ([D] float32 or [H, W, 3] uint8)
+    render_state: Callable  # env state -> pytree the renderer needs
+
+    @property
+    def episode_len(self) -> int:
+        return self.replay_spec.episode_len
+
+    @property
+    def updates_per_iteration(self) -> int:
+        return self.cfg.envs_per_seed * self.episode_len // self.cfg.agent.update_every_steps
+
+    def init_seed(self, seed) -> TrainingState:
+        k_agent, k_run = jax.random.split(jax.random.PRNGKey(seed))
+        env_state = self.env.reset(jax.random.PRNGKey(0))
+        frame = self.observe(env_state)
+        example = replay.stack_channels(jnp.stack([frame] * self.replay_spec.frame_stack), frame.ndim)
+        return TrainingState(
+            agent=self.agent.init(k_agent, example),
+            replay=replay.init(self.replay_spec),
+            success=replay.init(self.success_spec),
+            key=k_run,
+            agent_step=jnp.zeros((), jnp.int32),
+        )
+
+    def _rollout(self, agent_state, key, agent_step, num_envs: int, mode: str) -> Trajectory:
+        """mode: 'random' | 'sample' | 'eval' (policy mean)."""
+        k_reset, k_steps = jax.random.split(key)
+        env_state = jax.vmap(self.env.reset)(jax.random.split(k_reset, num_envs))
+        frame = jax.vmap(self.observe)(env_state)
+        stack = jnp.repeat(frame[:, None], self.replay_spec.frame_stack, axis=1)  # first frame repeated
+        done = jnp.zeros((num_envs,), bool)
+
+        def body(carry, step_key):
+            env_state, stack, done, step = carry
+            if mode == "random":
+                action = jax.random.uniform(step_key, (num_envs, self.env.action_size), minval=-1.0, maxval=1.0)
+            else:
+                obs = replay.stack_channels(stack, frame.ndim - 1)
+                action = self.agent.act(agent_state, obs, step, step_key, deterministic=mode == "eval")
+            reward = jnp.zeros((num_envs,))
+            success_steps = jnp.zeros((num_envs,), jnp.int32)
+            was_done = done
+            terminal = jnp.zeros((num_envs,), bool)
+            for _ in range(self.cfg.action_repeat):
+                env_state = jax.vmap(self.env.step)(env_state, action)
+                reward = reward + jnp.where(done, 0.0, env_state.reward)
+                success_steps = success_steps + (env_state.success.astype(bool) & ~done).astype(jnp.int32)
+                # a time-limit `truncation` ends the episode but is bootstrapped through (discount 1)
+                terminal = terminal | (env_state.done.astype(bool) & ~env_state.truncation.astype(bool) & ~done)
+                done = done | env_state.done.astype(bool)
+            new_frame = jax.vmap(self.observe)(env_state)
+            stack = jnp.concatenate([stack[:, 1:], new_frame[:, None]], axis=1)
+            out = (new_frame, action, reward, success_steps, jnp.where(terminal & ~was_done, 0.0, 1.0),
+                   jax.vmap(self.render_state)(env_state))
+            return (env_state, stack, done, step + num_envs), out
+
+        first_render = jax.vmap(self.render_state)(env_state)
+        carry = (env_state, stack, done, agent_step)
+        _, (frames, action, reward, success, discount, render) = jax.lax.scan(
+            body, carry, jax.random.split(k_steps, self.episode_len)
+        )
+        time_major = lambda first, rest: jnp.concatenate([first[None], rest], 0)  # noqa: E731
+        env_major = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731
+        return Trajectory(
+            obs=env_major(time_major(frame, frames)),
+            action=env_major(action),
+            env_reward=env_major(reward),
+            success_steps=env_major(success),
+            env_discount=env_major(discount),
+            render_state=jax.tree.map(lambda a, b: env_major(time_major(a, b)), first_render, render),
+        )
+
+    @partial(jax.jit, static_argnums=(0, 2))
+    def collect(self, ts: TrainingState, random: bool) -> tuple[TrainingState, Trajectory]:
+        def one(ts):
+            key, k_roll = jax.random.split(ts.key)
+            mode = "random" if random else "sample"
+            traj = self._rollout(ts.agent, k_roll, ts.agent_step, self.cfg.envs_per_seed, mode)
+            steps = self.cfg.envs_per_seed * self.episode_len
+            return ts.replace(key=key, agent_step=ts.agent_step + steps), traj
+
+        return jax.vmap(one)(ts)
+
+    @partial(jax.jit, static_argnums=0)
+    def store(self, ts: TrainingState, traj: Trajectory, rewards, judged) -> TrainingState:
+        """rewards [S, N, T] from the reward model; judged [S, N] bool from the success judge."""
+
+        def one(ts, traj, rewards, judged):
+            done = traj.env_discount == 0.0
+            length = jnp.where(done.any(-1), jnp.argmax(done, -1) + 1, self.episode_len).astype(jnp.int32)
+            last = jax.nn.one_hot(length - 1, self.episode_len)
+            rewards = rewards + self.cfg.success_bonus * judged[:, None] * last
+            args = (traj.obs, traj.action, rewards, traj.env_discount, length)
+            return ts.replace(
+                replay=replay.add_episodes(self.replay_spec, ts.replay, *args),
+                success=replay.add_episodes(self.success_spec, ts.success, *args, mask=judged),
+            )
+
+        return jax.vmap(one)(ts, traj, rewards, judged)
+
+    @partial(jax.jit, static_argnums=0)
+    def train(self, ts: TrainingState) -> tuple[TrainingState, dict]:
+        """Returns the new state and per-seed metrics averaged over this iteration's updates."""
+        cfg = self.cfg.agent
+        first_step = ts.agent_step - self.cfg.envs_per_seed * self.episode_len  # step at episode start
+
+        def one(ts, first_step):
+            key, k_train = jax.random.split(ts.key)
+            bc_valid = (ts.success.count > 0).astype(jnp.float32)
+
+            def body(agent_state, inputs):
+                index, step_key = inputs
+                k_batch, k_bc, k_update = jax.random.split(step_key, 3)
+                batch = replay.sample(self.replay_spec, ts.replay, k_batch, cfg.batch_size)
+                bc_obs, bc_action = replay.sample_pairs(self.success_spec, ts.success, k_bc, cfg.bc_batch_size)
+                step = first_step + index * cfg.update_every_steps
+                return self.agent.update(agent_state, batch, bc_obs, bc_action, bc_valid, step, k_update)
+
+            n = self.updates_per_iteration
+            agent_state, metrics = jax.lax.scan(body, ts.agent, (jnp.arange(n), jax.random.split(k_train, n)))
+            return ts.replace(agent=agent_state, key=key), jax.tree.map(jnp.mean, metrics)
+
+        return jax.vmap(one)(ts, first_step)
+
+    @partial(jax.jit, static_argnums=0)
+    def evaluate(self, ts: TrainingState) -> tuple[jnp.ndarray, jnp.ndarray, Trajectory]:
+        """Returns (returns [S, E], trajectories [S, E, ...]) for E = eval_episodes deterministic episodes."""
+
+        def one(ts):
+            key = jax.random.fold_in(ts.key, 0x5EED)  # eval does not advance the training key
+            traj = self._rollout(ts.agent, key, ts.agent_step, self.cfg.eval_episodes, "eval")
+            return traj.env_reward.sum(-1), traj
+
+        returns, traj = jax.vmap(one)(ts)
+        return returns, traj

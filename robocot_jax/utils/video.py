@@ -1,0 +1,32 @@
+"""Write uint8 frames [T, H, W, 3] as MP4 (imageio-ffmpeg installed) or GIF (Pillow) otherwise."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def has_ffmpeg() -> bool:
+    try:
+        import imageio_ffmpeg  # noqa: F401
+
+        return True
+    except ImportError:
+        return False
+
+
+def write_video(path_without_suffix: str | Path, frames: np.ndarray, fps: int = 20) -> Path:
+    """Returns the written path (suffix .mp4 or .gif)."""
+    import imageio.v2 as imageio
+
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ValueError(f"video frames must be uint8 [T, H, W, 3]; got {frames.dtype} {frames.shape}")
+    if has_ffmpeg():
+        path = Path(f"{path_without_suffix}.mp4")
+        imageio.mimwrite(path, list(frames), fps=fps, macro_block_size=1)
+    else:
+        path = Path(f"{path_without_suffix}.gif")
+        imageio.mimwrite(path, list(frames), duration=1.0 / fps, loop=0)
+    return path

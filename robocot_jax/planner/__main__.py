@@ -22,13 +22,15 @@ def _add_vlm_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", help="VLM model name (default: $ROBOCOT_VLM_MODEL or gpt-4o)")
     parser.add_argument("--timeout", type=float, help="seconds per request (default 60)")
     parser.add_argument("--max-retries", type=int, help="retries after the first try (default 3)")
+    parser.add_argument("--requests-per-minute", type=float, help="client-side rate limit (default 60, 0 = none)")
 
 
 def _vlm_client(args):
     from robocot_jax.planner.vlm_client import VLMClient, VLMConfig
 
     return VLMClient(VLMConfig.from_env(base_url=args.base_url, model=args.model, timeout_s=args.timeout,
-                                        max_retries=args.max_retries))
+                                        max_retries=args.max_retries,
+                                        requests_per_minute=args.requests_per_minute))
 
 
 def _write(text: str, out: str | None) -> None:
@@ -79,6 +81,7 @@ def _judge_eval(args) -> int:
     source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps)
     report = evaluate_judge(judge, source, args.task, episodes=args.episodes, mix=parse_mix(args.mix), seed=args.seed)
     source.close()
+    getattr(judge, "close", lambda: None)()
     print(report.table())
     if args.json:
         _write(json.dumps(report.to_dict(), indent=1), args.json)

@@ -1,0 +1,118 @@
+"""judge-eval end to end on CPU: real MetaWorld rollouts (expert and random), gt and vlm (loopback) judges."""
+
+import json
+
+import metaworld
+import numpy as np
+import pytest
+from vlm_loopback import Reply
+
+from robocot_jax.planner import rollouts as rollouts_module
+from robocot_jax.planner.__main__ import main
+from robocot_jax.planner.cache import AnswerCache
+from robocot_jax.planner.judge_eval import agreement, episode_plan, evaluate_judge, parse_mix
+from robocot_jax.planner.judges import make_judge
+from robocot_jax.planner.rollouts import MetaWorldRollouts, expert_policy
+from robocot_jax.planner.vlm_client import image_digest
+
+TASK = "drawer-open-v3"
+MIX = {"expert": 1.0, "random": 1.0}
+EPISODES = 4  # expert, random, expert, random (seeds 0-3)
+
+
+class MemoSource:
+    """A RolloutSource that replays episodes it has already rolled out (same task, policy, seed)."""
+
+    def __init__(self, source):
+        self.source, self.memo = source, {}
+
+    def rollout(self, task, policy, seed):
+        key = (task, policy, seed)
+        if key not in self.memo:
+            self.memo[key] = self.source.rollout(task, policy, seed)
+        return self.memo[key]
+
+    def close(self):  # shared across tests; the session fixture closes the real source
+        pass
+
+
+@pytest.fixture(scope="session")
+def source():
+    real = MetaWorldRollouts(height=48, width=48, max_steps=150)
+    yield MemoSource(real)
+    real.close()
+
+
+@pytest.fixture(scope="session")
+def episodes(source):
+    return [source.rollout(TASK, policy, i) for i, policy in enumerate(episode_plan(EPISODES, MIX))]
+
+
+def test_rollouts_give_expert_successes_and_random_failures(episodes):
+    assert [ep.policy for ep in episodes] == ["expert", "random", "expert", "random"]
+    assert [ep.success for ep in episodes] == [True, False, True, False]
+    frame = episodes[0].final_frame
+    assert frame.shape == (48, 48, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    assert image_digest(episodes[0].final_frame) != image_digest(episodes[2].final_frame)  # seeded goals differ
+
+
+def test_every_task_has_an_expert_and_bad_names_fail():
+    assert all(expert_policy(task) is not None for task in metaworld.ALL_V3_ENVIRONMENTS)
+    with pytest.raises(ValueError, match="unknown MetaWorld task 'drawer-v3'"):
+        MetaWorldRollouts().rollout("drawer-v3", "expert", 0)
+    with pytest.raises(ValueError, match="policy must be one of"):
+        MetaWorldRollouts().rollout(TASK, "greedy", 0)
+
+
+def test_plan_mix_and_metrics():
+    assert episode_plan(5, {"expert": 0.4, "noisy-expert": 0.2, "random": 0.4}) == \
+        ["expert", "noisy-expert", "random", "expert", "random"]
+    assert parse_mix("expert=3,random=1") == {"expert": 3.0, "random": 1.0}
+    with pytest.raises(ValueError, match="--mix policy must be one of"):
+        parse_mix("oracle=1")
+    m = agreement(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool))
+    assert (m["tp"], m["fp"], m["fn"], m["tn"], m["precision"], m["recall"], m["accuracy"]) == (1, 1, 1, 1, 0.5, 0.5, 0.5)
+    assert agreement(np.zeros(2, bool), np.zeros(2, bool))["precision"] is None
+
+
+def test_gt_judge_agrees_with_itself(source, episodes):
+    report = evaluate_judge(make_judge("gt"), source, TASK, episodes=EPISODES, mix=MIX)
+    assert report.overall["precision"] == report.overall["recall"] == report.overall["accuracy"] == 1.0
+    assert report.overall["tp"] == 2 and report.overall["tn"] == 2
+    assert "precision" in report.table() and report.per_policy["random"]["tn"] == 2
+
+
+def test_vlm_judge_scored_by_a_rule_we_control(source, episodes, vlm_server, tmp_path):
+    successes = {image_digest(ep.final_frame) for ep in episodes if ep.success}
+    vlm_server.rule = lambda request: Reply("1" if image_digest(request.images()[-1]) in successes else "0")
+    judge = make_judge("vlm", client=vlm_server.client(), cache=AnswerCache("judge", root=tmp_path), fallback=None)
+    report = evaluate_judge(judge, source, TASK, episodes=EPISODES, mix=MIX)
+    assert report.overall["precision"] == report.overall["recall"] == 1.0
+    assert len(vlm_server.requests) == EPISODES
+    vlm_server.rule = lambda request: Reply("1")  # a judge that calls everything a success
+    judge = make_judge("vlm", client=vlm_server.client(), cache=AnswerCache("judge", root=tmp_path / "b"))
+    report = evaluate_judge(judge, source, TASK, episodes=EPISODES, mix=MIX)
+    assert (report.overall["precision"], report.overall["recall"], report.overall["fp"]) == (0.5, 1.0, 2)
+
+
+def test_cli_judge_eval_prints_table_and_json(source, episodes, vlm_server, vlm_cache_root, tmp_path, capsys,
+                                              monkeypatch):
+    monkeypatch.setattr(rollouts_module, "MetaWorldRollouts", lambda **kw: source)  # reuse the rolled episodes
+    out = tmp_path / "report.json"
+    assert main(["judge-eval", "--task", TASK, "--judge", "gt", "--episodes", "4", "--mix", "expert=1,random=1",
+                 "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "judge=gt" in table and "precision" in table and "1.000" in table
+    assert json.loads(out.read_text())["overall"]["recall"] == 1.0
+    vlm_server.rule = lambda request: Reply(status=500, raw=b"down")  # API failing: falls back to gt
+    assert main(["judge-eval", "--task", TASK, "--judge", "vlm", "--episodes", "4", "--mix", "expert=1,random=1",
+                 "--base-url", vlm_server.base_url, "--max-retries", "0", "--requests-per-minute", "0"]) == 0
+    assert "judge=vlm" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_cli_judge_eval_builds_its_own_metaworld_env(capsys):
+    """The CLI unpatched (its own env and renderer), 6 episodes incl. noisy experts."""
+    assert main(["judge-eval", "--task", "button-press-topdown-v3", "--judge", "gt", "--episodes", "6",
+                 "--max-steps", "150", "--size", "64"]) == 0
+    assert "1.000" in capsys.readouterr().out

@@ -1,1 +1,10 @@
-"""robocot_jax.rewards."""
+"""Rewards: RoboCoT's windowed NCE (paper eq. 3) and the baselines' (RoboCLIP, VLM-RM, LIV, oracle).
+
+Entry point: `make_reward_fn(RewardConfig(...), encoder, params, embed_prompts(encoder, params, ...))`.
+"""
+
+from robocot_jax.rewards.config import METHODS, RewardConfig
+from robocot_jax.rewards.make import compute_rewards, make_reward_fn
+from robocot_jax.rewards.prompts import PromptEmbeddings, embed_prompts
+
+__all__ = ["METHODS", "PromptEmbeddings", "RewardConfig", "compute_rewards", "embed_prompts", "make_reward_fn"]

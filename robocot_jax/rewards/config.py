@@ -1,0 +1,51 @@
+"""`RewardConfig`: which reward, with the paper's defaults (RoboCoT eq. 3: τ = 1, W = 30, S = 16)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+METHODS = ("robocot", "roboclip", "clip", "liv", "oracle")
+IMAGE_POOLING = ("last", "mean")
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+    """Reward options (all plain config; the ablations are flags).
+
+    method: robocot (eq. 3, windowed NCE) | roboclip (episode video-text similarity at the last step) |
+        clip (VLM-RM goal-baseline projection, per frame) | liv (frame-text cosine, per frame) |
+        oracle (MetaWorld's dense reward).
+    temperature: τ of eq. 3.  window, stride: W frames per window, S steps per window (robocot).
+    use_failure_prompts: False drops z− (ablation "no failure guidance"): the window reward becomes
+        max_+ s(z_v, z+), the best raw positive similarity (eq. 3 with no negatives would be 1 everywhere).
+    use_decomposition: False replaces the chain-of-thought positives by the coarse instruction (ablation
+        "no CoT").
+    image_pooling: how image encoders (num_frames = 1) see a window or an episode: "last" frame, or "mean"
+        of the (per-frame normalised, for cosine encoders) embeddings of `pool_frames` resampled frames.
+    vlmrm_alpha: VLM-RM's α in P = α ddᵀ/‖d‖² + (1-α) I; α = 0 is the plain cosine-similarity reward.
+    """
+
+    method: str = "robocot"
+    temperature: float = 1.0
+    window: int = 30
+    stride: int = 16
+    use_failure_prompts: bool = True
+    use_decomposition: bool = True
+    image_pooling: str = "last"
+    pool_frames: int = 8
+    vlmrm_alpha: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"RewardConfig.method must be one of {METHODS}; got {self.method!r}")
+        if not self.temperature > 0:
+            raise ValueError(f"RewardConfig.temperature must be > 0; got {self.temperature}")
+        if self.stride < 1 or self.window < self.stride:
+            raise ValueError(f"RewardConfig needs 1 <= stride <= window (each window must cover the steps it is "
+                             f"given); got window={self.window}, stride={self.stride}")
+        if self.image_pooling not in IMAGE_POOLING:
+            raise ValueError(f"RewardConfig.image_pooling must be one of {IMAGE_POOLING}; got {self.image_pooling!r}")
+        if self.pool_frames < 1:
+            raise ValueError(f"RewardConfig.pool_frames must be >= 1; got {self.pool_frames}")
+        if not 0.0 <= self.vlmrm_alpha <= 1.0:
+            raise ValueError(f"RewardConfig.vlmrm_alpha must be in [0, 1]; got {self.vlmrm_alpha}")

@@ -1,0 +1,118 @@
+"""`make_reward_fn(cfg, encoder, params, prompts)` -> jitted `fn(frames, env_rewards, valid) -> rewards`.
+
+Shapes: frames uint8 `[..., T, H, W, 3]`, env_rewards `[..., T]`, valid `[..., T]` (a prefix mask: episodes
+are padded to T) -> float32 `[..., T]`, zero on padding.  Leading dims are any batch (envs x seeds).
+Reward t goes with frame t.  Per method:
+- robocot: windows per `windows.py`; each window's clip (resampled to the encoder's `num_frames`, or pooled
+  per `image_pooling` for image encoders) is scored by eq. 3 against positives (CoT prompts, or the
+  instruction when `use_decomposition=False`) and negatives (or `max_positive` without failure prompts).
+- roboclip: the whole valid episode as one clip, similarity with the instruction, at step n-1 only.
+- clip (VLM-RM) and liv: every frame on its own (image encoders only, `num_frames == 1`).
+- oracle: env_rewards.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+
+from robocot_jax.encoders.base import Encoder, Params
+from robocot_jax.rewards import formulas, windows
+from robocot_jax.rewards.config import RewardConfig
+from robocot_jax.rewards.prompts import PromptEmbeddings
+
+RewardFn = Callable[[jnp.ndarray, jnp.ndarray, jnp.ndarray], jnp.ndarray]
+
+
+def encode_clips(cfg: RewardConfig, encoder: Encoder, params: Params, frames, starts, ends) -> jnp.ndarray:
+    """Embed clips [starts, ends) of frames `[N, T, H, W, 3]` (bounds `[N, K]`) -> `[N, K, D]`."""
+    n, k = starts.shape
+    if encoder.num_frames > 1:
+        idx = windows.resample_indices(starts, ends, encoder.num_frames).reshape(n, -1)
+        clips = windows.gather_frames(frames, idx).reshape(n * k, encoder.num_frames, *frames.shape[2:])
+        return encoder.encode_video(params, clips).reshape(n, k, -1)
+    per_clip = 1 if cfg.image_pooling == "last" else cfg.pool_frames
+    idx = windows.resample_indices(starts, ends, per_clip).reshape(n, -1)
+    images = windows.gather_frames(frames, idx).reshape(n * k * per_clip, 1, *frames.shape[2:])
+    emb = encoder.encode_video(params, images).reshape(n, k, per_clip, -1)
+    if per_clip > 1 and encoder.similarity == "cosine":
+        emb = formulas.l2_normalize(emb)
+    return emb.mean(axis=2)
+
+
+def _robocot(cfg, encoder, params, prompts, frames, valid):
+    t = frames.shape[1]
+    starts, ends = windows.window_bounds(windows.episode_lengths(valid), t, cfg.window, cfg.stride)
+    z = encode_clips(cfg, encoder, params, frames, starts, ends)  # [N, K, D]
+    positives = prompts.positives if cfg.use_decomposition else prompts.instruction
+    pos = formulas.similarity(z, positives, encoder.similarity)
+    if cfg.use_failure_prompts:
+        neg = formulas.similarity(z, prompts.negatives, encoder.similarity)
+        per_window = formulas.robocot_nce(pos, neg, cfg.temperature)
+    else:
+        per_window = formulas.max_positive(pos)
+    return per_window[:, windows.step_window_index(t, cfg.stride)]
+
+
+def _roboclip(cfg, encoder, params, prompts, frames, valid):
+    t = frames.shape[1]
+    lengths = windows.episode_lengths(valid)
+    z = encode_clips(cfg, encoder, params, frames, jnp.zeros_like(lengths)[:, None], lengths[:, None])[:, 0]
+    score = formulas.similarity(z, prompts.instruction, encoder.similarity)[:, 0]
+    last = jnp.arange(t)[None, :] == (lengths - 1)[:, None]
+    return jnp.where(last, score[:, None], 0.0)
+
+
+def _per_frame(cfg, encoder, params, prompts, frames, valid):
+    n, t = frames.shape[:2]
+    x = encoder.encode_video(params, frames.reshape(n * t, 1, *frames.shape[2:])).reshape(n, t, -1)
+    if cfg.method == "liv":
+        return formulas.cosine_reward(x, prompts.instruction[0])
+    return formulas.vlmrm_reward(x, prompts.instruction, prompts.baselines, cfg.vlmrm_alpha)
+
+
+METHOD_FNS = {"robocot": _robocot, "roboclip": _roboclip, "clip": _per_frame, "liv": _per_frame}
+
+
+def check_setup(cfg: RewardConfig, encoder: Encoder | None, prompts: PromptEmbeddings | None) -> None:
+    """Raise early (at make time, not inside jit) when cfg, encoder and prompts do not fit together."""
+    if cfg.method == "oracle":
+        return
+    if encoder is None or prompts is None:
+        raise ValueError(f"reward method {cfg.method!r} needs an encoder, its params and PromptEmbeddings")
+    if cfg.method in ("clip", "liv") and encoder.num_frames != 1:
+        raise ValueError(f"reward method {cfg.method!r} scores single frames: needs an image encoder "
+                         f"(num_frames == 1); {encoder.name!r} has num_frames={encoder.num_frames}")
+    if cfg.method == "robocot":
+        if cfg.use_decomposition and prompts.positives.shape[0] == 0:
+            raise ValueError("robocot with use_decomposition=True needs at least one positive (CoT) prompt")
+        if cfg.use_failure_prompts and prompts.negatives.shape[0] == 0:
+            raise ValueError("robocot with use_failure_prompts=True needs at least one failure prompt")
+    if cfg.method == "clip" and cfg.vlmrm_alpha > 0 and prompts.baselines.shape[0] == 0:
+        raise ValueError(f"clip (VLM-RM) with vlmrm_alpha={cfg.vlmrm_alpha} needs baseline prompts")
+
+
+def compute_rewards(cfg, encoder, params, prompts, frames, env_rewards, valid) -> jnp.ndarray:
+    """The pure reward computation (call inside your own jit); see the module doc for shapes."""
+    batch, t = frames.shape[:-4], frames.shape[-4]
+    if frames.ndim < 4 or frames.shape[-1] != 3 or env_rewards.shape != (*batch, t) or valid.shape != (*batch, t):
+        raise ValueError(f"rewards need frames [..., T, H, W, 3], env_rewards and valid [..., T]; got "
+                         f"{frames.shape}, {env_rewards.shape}, {valid.shape}")
+    mask = valid.astype(jnp.float32)
+    if cfg.method == "oracle":
+        return env_rewards.astype(jnp.float32) * mask
+    n = math.prod(batch)
+    flat = METHOD_FNS[cfg.method](cfg, encoder, params, prompts, frames.reshape(n, *frames.shape[-4:]),
+                                  mask.reshape(n, t))
+    return flat.reshape(*batch, t).astype(jnp.float32) * mask
+
+
+def make_reward_fn(cfg: RewardConfig, encoder: Encoder | None, params: Params, prompts: PromptEmbeddings | None) -> RewardFn:
+    """`fn(frames, env_rewards, valid) -> rewards`, jitted; params and prompts are jit arguments, not constants."""
+    check_setup(cfg, encoder, prompts)
+    jitted = jax.jit(functools.partial(compute_rewards, cfg, encoder))
+    return functools.partial(jitted, params, prompts)

@@ -133,7 +133,8 @@ def _stacked_obs(spec: ReplaySpec, state: ReplayState, episode, t):
     return stack_channels(frames, len(spec.obs_shape))
 
 
-def _draw(spec: ReplaySpec, state: ReplayState, key, batch_size: int, horizon: int):
+def sample_indices(spec: ReplaySpec, state: ReplayState, key: jax.Array, batch_size: int, horizon: int):
+    """Uniform (episode slot, start step) with t in [0, length - horizon]; [B] int32 each."""
     k_ep, k_t = jax.random.split(key)
     episode = jax.random.randint(k_ep, (batch_size,), 0, jnp.maximum(state.count, 1))
     starts = jnp.maximum(state.length[episode] - horizon + 1, 1)
@@ -141,11 +142,10 @@ def _draw(spec: ReplaySpec, state: ReplayState, key, batch_size: int, horizon: i
     return episode, jnp.minimum(t, starts - 1)
 
 
-def sample(spec: ReplaySpec, state: ReplayState, key: jax.Array, batch_size: int) -> Batch:
+def gather(spec: ReplaySpec, state: ReplayState, episode, t) -> Batch:
     """n-step transitions: reward = sum_k gamma^k prod_{j<k} d_j r_{t+k}; discount = gamma^n prod_j d_{t+j}."""
-    episode, t = _draw(spec, state, key, batch_size, spec.nstep)
-    reward = jnp.zeros((batch_size,), jnp.float32)
-    discount = jnp.ones((batch_size,), jnp.float32)
+    reward = jnp.zeros(t.shape, jnp.float32)
+    discount = jnp.ones(t.shape, jnp.float32)
     for k in range(spec.nstep):
         reward = reward + discount * state.reward[episode, t + k]
         discount = discount * state.env_discount[episode, t + k] * spec.discount
@@ -158,7 +158,12 @@ def sample(spec: ReplaySpec, state: ReplayState, key: jax.Array, batch_size: int
     )
 
 
+def sample(spec: ReplaySpec, state: ReplayState, key: jax.Array, batch_size: int) -> Batch:
+    """A batch of n-step transitions with a full n-step window each."""
+    return gather(spec, state, *sample_indices(spec, state, key, batch_size, spec.nstep))
+
+
 def sample_pairs(spec: ReplaySpec, state: ReplayState, key: jax.Array, batch_size: int):
     """Matched (obs stack, action) pairs: ONE index (episode, t) for both (the public code used two)."""
-    episode, t = _draw(spec, state, key, batch_size, 1)
+    episode, t = sample_indices(spec, state, key, batch_size, 1)
     return _stacked_obs(spec, state, episode, t), state.action[episode, t]

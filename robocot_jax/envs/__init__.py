@@ -1,1 +1,23 @@
-"""robocot_jax.envs."""
+"""MetaWorld tasks in MJX: `env = make("drawer-open-v3")`, `state = env.reset(key)`, `env.step(state, a)`."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from robocot_jax.envs.env import EnvConfig, MetaWorldEnv, State
+from robocot_jax.envs.tasks import PAPER10, TASKS, get_task
+
+__all__ = ["EnvConfig", "MetaWorldEnv", "State", "PAPER10", "TASKS", "make", "supported_tasks"]
+
+
+def supported_tasks() -> list[str]:
+    return sorted(TASKS)
+
+
+def make(name: str, **overrides) -> MetaWorldEnv:
+    """Build the env for MetaWorld task `name`; `overrides` set `EnvConfig` fields (e.g. episode_length=128)."""
+    fields = {f.name for f in dataclasses.fields(EnvConfig)}
+    unknown = set(overrides) - fields
+    if unknown:
+        raise ValueError(f"unknown env option(s) {sorted(unknown)}; allowed: {sorted(fields)}")
+    return MetaWorldEnv(get_task(name), EnvConfig(**overrides))

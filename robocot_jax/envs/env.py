@@ -1,0 +1,192 @@
+"""The Sawyer MetaWorld env in MJX, following MetaWorld v3's `SawyerXYZEnv` step by step.
+
+step: action clipped to [-1, 1]; mocap += xyz * action_scale, clipped to mocap bounds; mocap_quat fixed;
+ctrl = [a, -a] to the finger actuators; `frame_skip` physics steps; kinematics (MetaWorld's `mj_forward`);
+obs = [hand 3, gripper 1, objects 14 | previous frame's 18 | goal 3], clipped to MetaWorld's obs space;
+dense reward v2 + success from the task. MetaWorld never terminates: `done` = `truncation` at the
+episode length (default `max_path_length` = 500).
+reset: MetaWorld's hand-reset state (`scene.hand_reset_state`), task placement from a random vector,
+kinematics, task vectors; both obs halves are the current frame, as in `SawyerXYZEnv.reset`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from mujoco import mjx
+
+from robocot_jax.envs import physics, scene
+from robocot_jax.envs.tasks.base import Sim, Task
+
+HAND_SPACE_LOW = np.array([-0.525, 0.348, -0.0525])  # SawyerXYZEnv._HAND_SPACE
+HAND_SPACE_HIGH = np.array([0.525, 1.025, 0.7])
+OBS_OBJ_LEN = 14
+MOCAP_QUAT = np.array([1.0, 0.0, 1.0, 0.0])
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Env options; defaults are MetaWorld's (MT1 observability: the goal is in the observation)."""
+
+    episode_length: int = 500  # <= the task's max_path_length
+    frame_skip: int = 5
+    action_scale: float = 1.0 / 100
+    partially_observable: bool = False  # True zeroes the goal as MetaWorld's ML benchmarks do
+    backend: str = "jax"
+
+    def __post_init__(self):
+        if self.episode_length < 1 or self.frame_skip < 1:
+            raise ValueError(f"episode_length and frame_skip must be >= 1, got {self.episode_length}, "
+                             f"{self.frame_skip}")
+        physics.check_backend(self.backend)
+
+
+@struct.dataclass
+class State:
+    """One env's state (a pytree; batch it with vmap)."""
+
+    data: mjx.Data
+    obs: jax.Array  # [39]
+    reward: jax.Array  # MetaWorld dense reward (v2)
+    done: jax.Array  # float 0/1; = truncation (MetaWorld never terminates)
+    truncation: jax.Array
+    success: jax.Array  # float 0/1, MetaWorld's info["success"]
+    metrics: dict[str, jax.Array]
+    info: dict[str, Any]  # step, prev_obs [18], rand_vec, body_pos, site_pos, task vectors, rng (wrapper)
+
+
+class MetaWorldEnv:
+    """`reset(key) -> State`, `step(state, action) -> State` for one MetaWorld task."""
+
+    def __init__(self, task: Task, config: EnvConfig = EnvConfig()):
+        if config.episode_length > task.max_path_length:
+            raise ValueError(f"episode_length {config.episode_length} exceeds {task.name}'s max_path_length "
+                             f"{task.max_path_length}")
+        self.task, self.config = task, config
+        self.mj_model = scene.physics_model(task.scene)
+        self.visual_model = scene.visual_model(task.scene)
+        self.mjx_model = physics.put_model(self.mj_model, config.backend)
+        self._data0 = physics.make_data(self.mj_model, config.backend)
+        hand = scene.hand_reset_state(task.scene, tuple(task.hand_init_pos), config.frame_skip)
+        self._hand_state = {k: jnp.asarray(v) for k, v in hand.items()}
+        self._body_ids = np.array([self.mj_model.body(n).id for n in task.moved_bodies], dtype=np.int32)
+        self._site_ids = np.array([self.mj_model.site(n).id for n in task.moved_sites], dtype=np.int32)
+        self._mocap_low = np.asarray(task.mocap_low if task.mocap_low is not None else task.hand_low)
+        self._mocap_high = np.asarray(task.mocap_high if task.mocap_high is not None else task.hand_high)
+        goal_low = task.goal_low if task.goal_low is not None else task.hand_low
+        goal_high = task.goal_high if task.goal_high is not None else task.hand_high
+        zeros = np.zeros(3)
+        self._obs_low = np.concatenate([HAND_SPACE_LOW, [-1.0], np.full(OBS_OBJ_LEN, -np.inf)] * 2
+                                       + [zeros if config.partially_observable else np.asarray(goal_low)])
+        self._obs_high = np.concatenate([HAND_SPACE_HIGH, [1.0], np.full(OBS_OBJ_LEN, np.inf)] * 2
+                                        + [zeros if config.partially_observable else np.asarray(goal_high)])
+
+    # -- sizes --------------------------------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return 39
+
+    @property
+    def action_size(self) -> int:
+        return 4
+
+    @property
+    def max_episode_steps(self) -> int:
+        return self.config.episode_length
+
+    # -- helpers ------------------------------------------------------------------------------------
+    def model_for(self, info: dict[str, Any]) -> mjx.Model:
+        """The mjx.Model with this env's reset-time body/site positions (per env under vmap)."""
+        model = self.mjx_model
+        if len(self._body_ids):
+            model = model.replace(body_pos=model.body_pos.at[self._body_ids].set(info["body_pos"]))
+        if len(self._site_ids):
+            model = model.replace(site_pos=model.site_pos.at[self._site_ids].set(info["site_pos"]))
+        return model
+
+    def _frame_obs(self, sim: Sim, vectors) -> jax.Array:
+        """`_get_curr_obs_combined_no_goal`: hand pos, gripper opening, objects padded to 14."""
+        objects = self.task.object_obs(sim, vectors)
+        padded = jnp.zeros(OBS_OBJ_LEN).at[: objects.shape[0]].set(objects)
+        return jnp.concatenate([sim.hand_pos, sim.gripper_distance[None], padded])
+
+    def _full_obs(self, frame, prev, vectors) -> jax.Array:
+        goal = self.task.goal_obs(vectors)
+        goal = jnp.zeros(3) if self.config.partially_observable else goal
+        return jnp.clip(jnp.concatenate([frame, prev, goal]), self._obs_low, self._obs_high)
+
+    # -- API ----------------------------------------------------------------------------------------
+    def reset(self, key: jax.Array) -> State:
+        """A fresh episode with MetaWorld's randomisation drawn from `key`."""
+        rand_vec = self.task.sample_rand_vec(key)
+        return self.reset_to(rand_vec)
+
+    def reset_to(self, rand_vec: jax.Array) -> State:
+        """An episode from a given random vector (MetaWorld's `_last_rand_vec`), for parity checks."""
+        placement = self.task.place(jnp.asarray(rand_vec, dtype=jnp.float32))
+        hs = self._hand_state
+        qpos, qvel = hs["qpos"], hs["qvel"]
+        for i, v in placement.qpos.items():
+            qpos = qpos.at[i].set(v)
+        for i, v in placement.qvel.items():
+            qvel = qvel.at[i].set(v)
+        info = {
+            "body_pos": jnp.stack([jnp.asarray(placement.body_pos[n], jnp.float32) for n in self.task.moved_bodies])
+            if self.task.moved_bodies else jnp.zeros((0, 3)),
+            "site_pos": jnp.stack([jnp.asarray(placement.site_pos[n], jnp.float32) for n in self.task.moved_sites])
+            if self.task.moved_sites else jnp.zeros((0, 3)),
+        }
+        data = self._data0.replace(qpos=qpos, qvel=qvel, mocap_pos=hs["mocap_pos"], mocap_quat=hs["mocap_quat"],
+                                   ctrl=hs["ctrl"], qacc_warmstart=hs["qacc_warmstart"])
+        model = self.model_for(info)
+        hand_data = physics.kinematics(model, self._data0.replace(qpos=hs["qpos"]))
+        init_tcp = Sim(self.mj_model, hand_data).tcp_center
+        data = physics.kinematics(model, data)
+        sim = Sim(self.mj_model, data)
+        vectors = {"init_tcp": init_tcp, **self.task.init_vectors(rand_vec, sim)}
+        frame = self._frame_obs(sim, vectors)
+        obs = self._full_obs(frame, frame, vectors)
+        reward, task_info = self.task.evaluate(obs, jnp.zeros(4), sim, vectors)
+        zero = jnp.zeros(())
+        info.update(step=jnp.zeros((), jnp.int32), prev_obs=frame, rand_vec=jnp.asarray(rand_vec, jnp.float32),
+                    task=vectors)
+        metrics = {k: jnp.zeros(()) for k in task_info if k != "success"}
+        return State(data=data, obs=obs, reward=zero, done=zero, truncation=zero, success=zero,
+                     metrics=metrics, info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """One env step (= `frame_skip` physics steps) under `action` [4] in [-1, 1]."""
+        if action.shape != (self.action_size,):
+            raise ValueError(f"{self.task.name}: action must have shape ({self.action_size},), got {action.shape}; "
+                             "batch with jax.vmap or envs.wrappers.BatchedEnv")
+        a = jnp.clip(action, -1.0, 1.0)
+        data = state.data
+        mocap = jnp.clip(data.mocap_pos[0] + a[:3] * self.config.action_scale, self._mocap_low, self._mocap_high)
+        data = data.replace(mocap_pos=data.mocap_pos.at[0].set(mocap),
+                            mocap_quat=jnp.broadcast_to(MOCAP_QUAT, data.mocap_quat.shape),
+                            ctrl=jnp.stack([action[3], -action[3]]))
+        model = self.model_for(state.info)
+        data = jax.lax.fori_loop(0, self.config.frame_skip, lambda _, d: physics.step(model, d), data)
+        data = physics.kinematics(model, data)
+        sim = Sim(self.mj_model, data)
+        vectors = state.info["task"]
+        frame = self._frame_obs(sim, vectors)
+        obs = self._full_obs(frame, state.info["prev_obs"], vectors)
+        reward, task_info = self.task.evaluate(obs, action, sim, vectors)
+        step = state.info["step"] + 1
+        truncation = (step >= self.config.episode_length).astype(jnp.float32)
+        info = {**state.info, "step": step, "prev_obs": frame}
+        metrics = {k: jnp.asarray(v, jnp.float32) for k, v in task_info.items() if k != "success"}
+        return state.replace(data=data, obs=obs, reward=jnp.asarray(reward, jnp.float32), done=truncation,
+                             truncation=truncation, success=task_info["success"], metrics=metrics, info=info)
+
+    def sim_state(self, state: State) -> dict[str, np.ndarray]:
+        """Host copies of what the visual model needs (leading batch axes kept): qpos, qvel, mocap, body/site pos."""
+        return {"qpos": np.asarray(state.data.qpos), "qvel": np.asarray(state.data.qvel),
+                "mocap_pos": np.asarray(state.data.mocap_pos), "mocap_quat": np.asarray(state.data.mocap_quat),
+                "body_pos": np.asarray(state.info["body_pos"]), "site_pos": np.asarray(state.info["site_pos"])}

@@ -1,0 +1,72 @@
+"""MetaWorld itself as the reference: its gym env pinned to a given random vector, and its scripted experts.
+
+Used by the parity checks (`envs.check`, tests) and the env bench. MT1 observability (goal visible).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+
+def reference_env(name: str, render_mode: str | None = None, camera_name: str | None = None,
+                  size: tuple[int, int] = (480, 480)) -> Any:
+    """MetaWorld's env for `name`, goal observable, ready for `reset_reference`."""
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    if name not in ALL_V3_ENVIRONMENTS:
+        raise ValueError(f"metaworld has no task {name!r}")
+    env = ALL_V3_ENVIRONMENTS[name](render_mode=render_mode, camera_name=camera_name,
+                                    height=size[0], width=size[1])
+    env._partially_observable = False
+    del env.sawyer_observation_space  # a cached_property computed while partially observable
+    env._set_task_called = True
+    env._freeze_rand_vec = True
+    env._last_rand_vec = np.asarray(env._random_reset_space.low, dtype=np.float64)
+    return env
+
+
+def reset_reference(env: Any, rand_vec: np.ndarray) -> np.ndarray:
+    """Reset MetaWorld's env to the episode defined by `rand_vec`; returns its first observation."""
+    env._last_rand_vec = np.asarray(rand_vec, dtype=np.float64)
+    obs, _ = env.reset()
+    return obs
+
+
+def expert_policy(name: str) -> Callable[[np.ndarray], np.ndarray]:
+    """MetaWorld's scripted expert for task `name`: a numpy function obs [39] -> action [4]."""
+    from metaworld.policies import ENV_POLICY_MAP
+
+    if name not in ENV_POLICY_MAP:
+        raise ValueError(f"metaworld has no scripted policy for {name!r}")
+    return ENV_POLICY_MAP[name]().get_action
+
+
+def rand_vecs(env: Any, count: int, seed: int) -> np.ndarray:
+    """`count` random vectors from MetaWorld's `_random_reset_space`, seeded."""
+    space = env._random_reset_space
+    return np.random.default_rng(seed).uniform(space.low, space.high, size=(count, space.low.size))
+
+
+def run_reference_expert(env: Any, rand_vec: np.ndarray, steps: int = 500) -> tuple[bool, int]:
+    """(success within `steps`, first success step or -1) for MetaWorld's expert in MetaWorld's env."""
+    policy = expert_policy(env_name(env))
+    obs = reset_reference(env, rand_vec)
+    for t in range(steps):
+        obs, _, _, truncated, info = env.step(policy(obs))
+        if info["success"] > 0:
+            return True, t + 1
+        if truncated:
+            break
+    return False, -1
+
+
+def env_name(env: Any) -> str:
+    """MetaWorld task name for a reference env instance."""
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    for name, cls in ALL_V3_ENVIRONMENTS.items():
+        if type(env) is cls:
+            return name
+    raise ValueError(f"{type(env).__name__} is not a MetaWorld v3 env class")

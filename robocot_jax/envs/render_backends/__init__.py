@@ -1,0 +1,32 @@
+"""Batched rendering backends behind one call: `make_renderer(backend, model, camera, size).render(states)`.
+
+- "renderer": one `mujoco.Renderer` in this process (the reference; MetaWorld's own frames).
+- "multiprocess": the same renderer in N spawned processes fed through shared memory (CPU and GPU hosts).
+- "warp": MJX-Warp's batch ray-tracing renderer (extra `warp`; jit-fusable on a CUDA GPU).
+Every backend returns uint8 [N, H, W, 3] in MetaWorld's orientation. Imports are lazy so that worker
+processes and CPU-only installs never load warp.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from robocot_jax.envs.render_backends.base import RenderOptions, SimStates
+
+BACKENDS = {
+    "renderer": ("robocot_jax.envs.render_backends.scene_renderer", "SceneRenderer"),
+    "multiprocess": ("robocot_jax.envs.render_backends.multiprocess", "MultiprocessRenderer"),
+    "warp": ("robocot_jax.envs.render_backends.warp", "WarpRenderer"),
+}
+
+
+def make_renderer(backend: str, model, camera: str = "corner2", size: tuple[int, int] = (84, 84),
+                  options: RenderOptions = RenderOptions(), **kwargs):
+    """A renderer object with `.render(SimStates) -> uint8 [N, H, W, 3]` and `.close()`."""
+    if backend not in BACKENDS:
+        raise ValueError(f"render backend {backend!r} is not supported; choose one of {tuple(BACKENDS)}")
+    module, name = BACKENDS[backend]
+    return getattr(importlib.import_module(module), name)(model, camera, size, options, **kwargs)
+
+
+__all__ = ["BACKENDS", "RenderOptions", "SimStates", "make_renderer"]

@@ -1,0 +1,229 @@
+"""Scene compiler: a MetaWorld XML (from the installed package) -> MJX-friendly physics MjModel + visual MjModel.
+
+MJX cannot collide MetaWorld's meshes (6,693-vertex gripper, cylinder-box pairs, mesh margins) and is slow
+with 50 solver iterations and 100-200 candidate contact pairs. So, with `mujoco.MjSpec`, the physics model:
+  1. copies every body's compiled mass/inertia/ipos/iquat into the spec (`inertiafromgeom` off), so dropping
+     geoms cannot change the dynamics;
+  2. deletes every geom that does not collide in the scene's data file (all meshes become visual-only and
+     then disappear from the physics model altogether), keeping only the chosen primitive colliders;
+  3. assigns collision bits by role (gripper / object / obstacle / support) so MJX builds few pairs;
+  4. converts chosen cylinders to boxes or capsules and cuts solver iterations.
+The per-scene choices are data in `assets/scenes/<scene>.json`; the gripper's colliders, shared by every
+scene, are in `assets/scenes/sawyer_gripper.json`. The visual model is MetaWorld's own, untouched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from robocot_jax.utils.jax_setup import cache_dir
+
+SCENES_DIR = Path(__file__).resolve().parents[2] / "assets" / "scenes"
+GRIPPER_FILE = "sawyer_gripper.json"
+COMPILER_VERSION = 1  # bump when the compile steps change, to invalidate disk caches
+
+# Collision bits by role: geoms a, b collide iff (a.contype & b.conaffinity) or (b.contype & a.conaffinity).
+ROLE_BITS = {
+    "gripper": (1, 0),  # hits objects and obstacles, never itself
+    "object": (2, 1),  # moves; hit by the gripper, rests on supports
+    "obstacle": (0, 3),  # static; blocks gripper and objects (table top, walls the hand can reach)
+    "support": (0, 2),  # static; blocks objects only
+}
+CYLINDER_AS = ("box", "capsule")
+_GEOM_TYPES = {
+    "plane": mujoco.mjtGeom.mjGEOM_PLANE,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "mesh": mujoco.mjtGeom.mjGEOM_MESH,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    """One scene's collision/solver choices, loaded from `assets/scenes/<name>.json`."""
+
+    name: str
+    xml: str  # path inside metaworld's assets, e.g. "sawyer_xyz/sawyer_drawer.xml"
+    colliders: dict[str, tuple[dict[str, Any], ...]]  # role -> geom selectors
+    iterations: int = 4
+    ls_iterations: int = 8
+    source_text: str = ""  # raw JSON (gripper + scene) for cache keys
+
+    @classmethod
+    def load(cls, name: str) -> "SceneConfig":
+        path = SCENES_DIR / f"{name}.json"
+        if not path.exists():
+            known = sorted(p.stem for p in SCENES_DIR.glob("*.json") if p.name != GRIPPER_FILE)
+            raise ValueError(f"unknown scene {name!r}; scene files in {SCENES_DIR}: {known}")
+        text = path.read_text()
+        raw = json.loads(text)
+        gripper_text = (SCENES_DIR / GRIPPER_FILE).read_text()
+        colliders = {"gripper": tuple(json.loads(gripper_text)["gripper"])}
+        for role, selectors in raw.get("colliders", {}).items():
+            if role not in ROLE_BITS:
+                raise ValueError(f"scene {name!r}: collider role {role!r} unknown; allowed {sorted(ROLE_BITS)}")
+            colliders[role] = colliders.get(role, ()) + tuple(selectors)
+        solver = raw.get("solver", {})
+        unknown = set(raw) - {"xml", "colliders", "solver", "comment"}
+        if unknown:
+            raise ValueError(f"scene {name!r}: unknown keys {sorted(unknown)}; allowed xml, colliders, solver, comment")
+        return cls(name=name, xml=raw["xml"], colliders=colliders,
+                   iterations=int(solver.get("iterations", 4)), ls_iterations=int(solver.get("ls_iterations", 8)),
+                   source_text=gripper_text + text)
+
+
+def metaworld_xml_path(xml: str) -> str:
+    """Absolute path of a scene XML inside the installed metaworld package."""
+    from metaworld.asset_path_utils import full_V3_path_for
+
+    path = full_V3_path_for(xml)
+    if not Path(path).exists():
+        raise ValueError(f"metaworld has no scene {xml!r} (looked at {path})")
+    return path
+
+
+def fix_mocap_weld(model: mujoco.MjModel) -> None:
+    """MetaWorld's `reset_mocap_welds`: weld anchor/relpose zeroed, quat (-1,0,0,0), torquescale 5."""
+    for i in range(model.neq):
+        if model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            model.eq_data[i] = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
+
+
+def _matches(selector: dict[str, Any], name: str, body: str, gtype: int) -> bool:
+    if "name" in selector and selector["name"] != name:
+        return False
+    if "body" in selector and selector["body"] != body:
+        return False
+    if "type" in selector and _GEOM_TYPES[selector["type"]] != gtype:
+        return False
+    return True
+
+
+def _check_selector(scene: str, sel: dict[str, Any]) -> None:
+    allowed = {"name", "body", "type", "as"}
+    if not sel or set(sel) - allowed or not ({"name", "body"} & set(sel)):
+        raise ValueError(f"scene {scene!r}: bad collider selector {sel}; use keys from {sorted(allowed)} "
+                         "with at least 'name' or 'body'")
+    if sel.get("type", "box") not in _GEOM_TYPES or sel.get("as", "box") not in CYLINDER_AS:
+        raise ValueError(f"scene {scene!r}: selector {sel}: type must be one of {sorted(_GEOM_TYPES)}, "
+                         f"'as' one of {CYLINDER_AS}")
+
+
+def build_physics_model(config: SceneConfig) -> mujoco.MjModel:
+    """Compile the stripped MJX physics model for `config` (see the module docstring)."""
+    xml_path = metaworld_xml_path(config.xml)
+    original = mujoco.MjModel.from_xml_path(xml_path)
+    spec = mujoco.MjSpec.from_file(xml_path)
+    if len(spec.bodies) != original.nbody or len(spec.geoms) != original.ngeom:
+        raise RuntimeError(f"{xml_path}: spec and compiled model disagree on body/geom counts")
+    for i, body in enumerate(spec.bodies):
+        if i == 0:
+            continue
+        body.explicitinertial = True
+        body.mass = float(original.body_mass[i])
+        body.ipos = original.body_ipos[i].copy()
+        body.iquat = original.body_iquat[i].copy()
+        body.inertia = original.body_inertia[i].copy()
+        body.fullinertia = np.full(6, np.nan)
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+
+    selectors = [(role, sel) for role, sels in config.colliders.items() for sel in sels]
+    for _, sel in selectors:
+        _check_selector(config.name, sel)
+    used = [False] * len(selectors)
+    doomed = []
+    for gid, geom in enumerate(spec.geoms):
+        body = original.body(original.geom_bodyid[gid]).name
+        gtype = int(original.geom_type[gid])
+        collides = bool(original.geom_contype[gid] or original.geom_conaffinity[gid])
+        hit = next((k for k, (_, sel) in enumerate(selectors)
+                    if (collides or "name" in sel) and _matches(sel, geom.name, body, gtype)), None)
+        if hit is None or gtype == mujoco.mjtGeom.mjGEOM_MESH:
+            doomed.append(geom)
+            continue
+        used[hit] = True
+        role, sel = selectors[hit]
+        geom.contype, geom.conaffinity = ROLE_BITS[role]
+        if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            radius, half = original.geom_size[gid][:2]
+            if sel.get("as", "box") == "box":
+                geom.type, geom.size = mujoco.mjtGeom.mjGEOM_BOX, np.array([radius, radius, half])
+            else:  # a capsule keeps the axis length: shorten its cylinder part by the radius
+                geom.type, geom.size = mujoco.mjtGeom.mjGEOM_CAPSULE, np.array([radius, max(half - radius, 1e-4), 0])
+    unused = [sel for (_, sel), u in zip(selectors, used) if not u]
+    if unused:
+        raise ValueError(f"scene {config.name!r}: selectors matched no colliding geom: {unused}")
+    for geom in doomed:
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+    spec.option.iterations = config.iterations
+    spec.option.ls_iterations = config.ls_iterations
+    model = spec.compile()
+    for field in ("body_mass", "body_inertia", "body_ipos"):
+        if not np.allclose(getattr(model, field), getattr(original, field), atol=1e-9):
+            raise RuntimeError(f"scene {config.name!r}: {field} changed while stripping geoms")
+    fix_mocap_weld(model)
+    return model
+
+
+def _cache_key(config: SceneConfig) -> str:
+    import metaworld
+
+    blob = "|".join([config.source_text, config.xml, mujoco.__version__,
+                     getattr(metaworld, "__version__", "?"), str(COMPILER_VERSION)])
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=None)
+def physics_model(scene: str, use_disk_cache: bool = True) -> mujoco.MjModel:
+    """The physics MjModel for `scene`, cached in memory and (as .mjb) under `cache_dir()/scenes`."""
+    config = SceneConfig.load(scene)
+    path = cache_dir() / "scenes" / f"{scene}-{_cache_key(config)}.mjb"
+    if use_disk_cache and path.exists():
+        return mujoco.MjModel.from_binary_path(str(path))
+    model = build_physics_model(config)
+    if use_disk_cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        mujoco.mj_saveModel(model, str(tmp), None)
+        tmp.replace(path)
+    return model
+
+
+@functools.lru_cache(maxsize=None)
+def visual_model(scene: str) -> mujoco.MjModel:
+    """MetaWorld's full model for `scene` (meshes, textures, cameras) with its mocap weld fix applied."""
+    model = mujoco.MjModel.from_xml_path(metaworld_xml_path(SceneConfig.load(scene).xml))
+    fix_mocap_weld(model)
+    return model
+
+
+@functools.lru_cache(maxsize=None)
+def hand_reset_state(scene: str, hand_init_pos: tuple[float, float, float], frame_skip: int = 5,
+                     steps: int = 50) -> dict[str, np.ndarray]:
+    """The state MetaWorld's `reset()` leaves: `mj_resetData` then `_reset_hand` (50 mocap steps, fingers open).
+
+    Run once with native MuJoCo on MetaWorld's own model, so our reset starts from MetaWorld's exact hand
+    state. Valid while no object touches the hand during those steps (true for MetaWorld's layouts).
+    """
+    model = visual_model(scene)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetData(model, data)
+    for _ in range(steps):
+        data.mocap_pos[0] = hand_init_pos
+        data.mocap_quat[0] = (1.0, 0.0, 1.0, 0.0)
+        data.ctrl[:] = (-1.0, 1.0)
+        mujoco.mj_step(model, data, nstep=frame_skip)
+    return {k: getattr(data, k).copy() for k in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl",
+                                                  "qacc_warmstart")}

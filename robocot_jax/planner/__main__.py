@@ -53,14 +53,13 @@ def _decompose(args) -> int:
 
 
 def _encoder_judge_cfg(args) -> dict:
-    try:
-        from robocot_jax.encoders import get_encoder
-    except ImportError as err:
-        raise SystemExit(f"judge-eval --judge encoder needs robocot_jax.encoders.get_encoder: {err}") from err
-    loaded = get_encoder(args.encoder)
-    if not (isinstance(loaded, tuple) and len(loaded) == 2):
-        raise SystemExit(f"get_encoder({args.encoder!r}) must return (Encoder, params); got {type(loaded).__name__}")
-    encoder, params = loaded
+    """Encoder judge config: the registry's encoder with pretrained weights from --checkpoint."""
+    from robocot_jax.encoders import load_encoder
+
+    if not args.checkpoint:
+        raise ValueError(f"--judge encoder needs --checkpoint DIR with the {args.encoder!r} encoder's weights; "
+                         "got none (a randomly initialised encoder would judge at chance)")
+    encoder, params = load_encoder(args.encoder, args.checkpoint)
     return {"encoder": encoder, "params": params, "threshold": args.threshold}
 
 
@@ -109,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--size", type=int, default=128, help="final frame height = width")
     ev.add_argument("--max-steps", type=int, help="episode length (default: the env's 500)")
     ev.add_argument("--fallback", choices=("gt", "none"), default="gt", help="vlm judge's fallback on API failure")
-    ev.add_argument("--encoder", default="s3d", help="encoder judge: name for robocot_jax.encoders.get_encoder")
+    ev.add_argument("--encoder", default="default", help="encoder judge: a name in robocot_jax.encoders.ENCODERS")
+    ev.add_argument("--checkpoint", help="encoder judge: folder with the encoder's pretrained weights")
     ev.add_argument("--threshold", type=float, default=0.5, help="encoder judge: P(success) threshold")
     ev.add_argument("--json", help="also write the report as JSON to this file ('-' = stdout)")
     _add_vlm_args(ev)

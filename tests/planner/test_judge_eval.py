@@ -5,6 +5,7 @@ import json
 import metaworld
 import numpy as np
 import pytest
+from planner_fakes import fake_encoder
 from vlm_loopback import Reply
 
 from robocot_jax.planner import rollouts as rollouts_module
@@ -116,3 +117,22 @@ def test_cli_judge_eval_builds_its_own_metaworld_env(capsys):
     assert main(["judge-eval", "--task", "button-press-topdown-v3", "--judge", "gt", "--episodes", "6",
                  "--max-steps", "150", "--size", "64"]) == 0
     assert "1.000" in capsys.readouterr().out
+
+
+def test_cli_encoder_judge_needs_weights_and_loads_them(source, episodes, tmp_path, capsys, monkeypatch):
+    import robocot_jax.encoders as encoders
+
+    monkeypatch.setattr(rollouts_module, "MetaWorldRollouts", lambda **kw: source)
+    args = ["judge-eval", "--task", TASK, "--judge", "encoder", "--episodes", "4", "--mix", "expert=1,random=1"]
+    assert main(args) == 2
+    assert "--judge encoder needs --checkpoint DIR" in capsys.readouterr().err
+    loaded = []
+
+    def fake_load(name, checkpoint_dir):
+        loaded.append((name, checkpoint_dir))
+        encoder = fake_encoder()
+        return encoder, encoder.init(None)
+
+    monkeypatch.setattr(encoders, "load_encoder", fake_load)
+    assert main([*args, "--encoder", "clip", "--checkpoint", str(tmp_path)]) == 0
+    assert loaded == [("clip", str(tmp_path))] and "judge=encoder" in capsys.readouterr().out

@@ -3,12 +3,11 @@
 import concurrent.futures
 import logging
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
+from planner_fakes import fake_encoder as _fake_encoder
 from vlm_loopback import TEST_KEY, Reply
 
-from robocot_jax.encoders.base import Encoder
 from robocot_jax.planner.cache import AnswerCache
 from robocot_jax.planner.judges import JudgeResult, make_judge
 from robocot_jax.planner.parsing import parse_judge_answer
@@ -23,20 +22,6 @@ def _frames(reds):
     frames[..., 0] = np.asarray(reds, np.uint8)[:, None, None]
     frames[..., 2] = 255 - frames[..., 0]
     return frames
-
-
-def _fake_encoder(similarity="dot"):
-    """Video embedding = (mean red, mean blue) / 255 * 10; text "... is open" -> (1, 0), anything else -> (0, 1)."""
-    table = jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-
-    def encode_video(params, frames):
-        rgb = frames.astype(jnp.float32).mean(axis=(1, 2, 3)) / 255.0
-        return params["scale"] * jnp.stack([rgb[:, 0], rgb[:, 2]], axis=-1)
-
-    return Encoder(name="fake", init=lambda key: {"scale": jnp.float32(10.0)}, encode_video=encode_video,
-                   encode_text=lambda params, tokens: table[tokens[:, 0]],
-                   tokenize=lambda texts: np.array([[1 if "is open" in t else 2] for t in texts], np.int32),
-                   num_frames=2, embed_dim=2, similarity=similarity, min_size=8)
 
 
 def test_gt_judge_passes_the_simulator_flags_through():

@@ -13,9 +13,8 @@ import logging
 
 import numpy as np
 
-from robocot_jax.planner.cache import AnswerCache, text_digest
+from robocot_jax.planner.answers import AnswerCache, parse_decomposition, text_digest
 from robocot_jax.planner.library import PromptSet, get_prompts, read_template
-from robocot_jax.planner.parsing import parse_decomposition
 from robocot_jax.planner.vlm_client import VLMClient, image_digest, user_message
 
 log = logging.getLogger(__name__)

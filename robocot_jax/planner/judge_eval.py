@@ -98,7 +98,8 @@ def evaluate_judge(judge: Judge, source: RolloutSource, task: str, *, episodes: 
                    mix: Mapping[str, float] = DEFAULT_MIX, seed: int = 0) -> JudgeEvalReport:
     """Roll out `episodes` episodes (seeds seed, seed+1, ...), judge their final frames, compare to gt."""
     start = time.perf_counter()
-    rolled: list[Episode] = [source.rollout(task, policy, seed + i) for i, policy in enumerate(episode_plan(episodes, mix))]
+    plan = episode_plan(episodes, mix)
+    rolled: list[Episode] = [source.rollout(task, policy, seed + i) for i, policy in enumerate(plan)]
     rollout_s = time.perf_counter() - start
     frames = np.stack([ep.final_frame for ep in rolled])
     truth = np.array([ep.success for ep in rolled], bool)

@@ -20,10 +20,9 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from robocot_jax.planner.cache import AnswerCache, text_digest
+from robocot_jax.planner.answers import AnswerCache, parse_judge_answer, text_digest
 from robocot_jax.planner.judges import BaseJudge, JudgeResult, check_final_frames, make_judge
 from robocot_jax.planner.library import LibraryError, get_prompts, read_template
-from robocot_jax.planner.parsing import parse_judge_answer
 from robocot_jax.planner.vlm_client import VLMClient, VLMError, image_digest, user_message
 
 log = logging.getLogger(__name__)

@@ -1,7 +1,7 @@
-"""Fixtures for the planner tests: the scripted loopback VLM server (see vlm_loopback.py), a temp cache."""
+"""Fixtures for the planner tests: the scripted loopback VLM server (see planner_testkit.py), a temp cache."""
 
 import pytest
-from vlm_loopback import ScriptedVLMServer
+from planner_testkit import ScriptedVLMServer
 
 
 @pytest.fixture

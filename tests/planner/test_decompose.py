@@ -5,13 +5,12 @@ import json
 import numpy as np
 import pytest
 from PIL import Image
-from vlm_loopback import TEST_KEY, Reply
+from planner_testkit import TEST_KEY, Reply
 
 from robocot_jax.planner.__main__ import main
-from robocot_jax.planner.cache import AnswerCache
+from robocot_jax.planner.answers import AnswerCache, parse_decomposition
 from robocot_jax.planner.decompose import decompose
 from robocot_jax.planner.library import get_prompts
-from robocot_jax.planner.parsing import parse_decomposition
 from robocot_jax.planner.vlm_client import VLMAnswerError
 
 GOOD = """Here is the robot chain-of-thought for the drawer.
@@ -27,6 +26,8 @@ FAILURES:
 SUCCESS: The drawer is open.
 ```
 I hope this helps!"""
+
+pytestmark = pytest.mark.timeout(120)  # every loop and server here is bounded; this is a backstop
 
 
 def test_parser_handles_numbering_bullets_fences_and_prose():

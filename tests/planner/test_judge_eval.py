@@ -5,12 +5,11 @@ import json
 import metaworld
 import numpy as np
 import pytest
-from planner_fakes import fake_encoder
-from vlm_loopback import Reply
+from planner_testkit import Reply, fake_encoder
 
 from robocot_jax.planner import rollouts as rollouts_module
 from robocot_jax.planner.__main__ import main
-from robocot_jax.planner.cache import AnswerCache
+from robocot_jax.planner.answers import AnswerCache
 from robocot_jax.planner.judge_eval import agreement, episode_plan, evaluate_judge, parse_mix
 from robocot_jax.planner.judges import make_judge
 from robocot_jax.planner.rollouts import MetaWorldRollouts, expert_policy
@@ -19,6 +18,8 @@ from robocot_jax.planner.vlm_client import image_digest
 TASK = "drawer-open-v3"
 MIX = {"expert": 1.0, "random": 1.0}
 EPISODES = 4  # expert, random, expert, random (seeds 0-3)
+
+pytestmark = pytest.mark.timeout(120)  # every loop and server here is bounded; this is a backstop
 
 
 class MemoSource:
@@ -72,7 +73,7 @@ def test_plan_mix_and_metrics():
     with pytest.raises(ValueError, match="--mix policy must be one of"):
         parse_mix("oracle=1")
     m = agreement(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool))
-    assert (m["tp"], m["fp"], m["fn"], m["tn"], m["precision"], m["recall"], m["accuracy"]) == (1, 1, 1, 1, 0.5, 0.5, 0.5)
+    assert [m[k] for k in ("tp", "fp", "fn", "tn", "precision", "recall", "accuracy")] == [1, 1, 1, 1, 0.5, 0.5, 0.5]
     assert agreement(np.zeros(2, bool), np.zeros(2, bool))["precision"] is None
 
 

@@ -5,15 +5,15 @@ import logging
 
 import numpy as np
 import pytest
-from planner_fakes import fake_encoder as _fake_encoder
-from vlm_loopback import TEST_KEY, Reply
+from planner_testkit import TEST_KEY, Reply, fake_encoder
 
-from robocot_jax.planner.cache import AnswerCache
+from robocot_jax.planner.answers import AnswerCache, parse_judge_answer
 from robocot_jax.planner.judges import JudgeResult, make_judge
-from robocot_jax.planner.parsing import parse_judge_answer
 from robocot_jax.planner.vlm_client import VLMAnswerError, VLMError
 
 TASK = "drawer-open-v3"  # success "the drawer is open", 3 failure prompts
+
+pytestmark = pytest.mark.timeout(120)  # every loop and server here is bounded; this is a backstop
 
 
 def _frames(reds):
@@ -38,7 +38,7 @@ def test_gt_judge_passes_the_simulator_flags_through():
 
 
 def test_encoder_judge_scores_success_against_failures():
-    encoder = _fake_encoder()
+    encoder = fake_encoder()
     judge = make_judge("encoder", encoder=encoder, params=encoder.init(None), threshold=0.5, batch_size=2)
     result = judge(_frames([255, 0, 230, 10, 128]), TASK)
     np.testing.assert_array_equal(result.success, [True, False, True, False, False])
@@ -52,7 +52,7 @@ def test_encoder_judge_scores_success_against_failures():
 
 
 def test_encoder_judge_cosine_and_bad_input():
-    encoder = _fake_encoder("cosine")
+    encoder = fake_encoder("cosine")
     judge = make_judge("encoder", encoder=encoder, params=encoder.init(None))
     assert judge.temperature == 0.01 and judge(_frames([250, 5]), TASK).success.tolist() == [True, False]
     with pytest.raises(ValueError, match=r"final_frames must be uint8 \[N, H, W, 3\]; got float32"):

@@ -5,11 +5,13 @@ import time
 
 import numpy as np
 import pytest
-from vlm_loopback import TEST_KEY, Reply
+from planner_testkit import TEST_KEY, Reply
 
 from robocot_jax.planner.vlm_client import (
     VLMAnswerError, VLMConfig, VLMError, VLMHTTPError, image_digest, user_message,
 )
+
+pytestmark = pytest.mark.timeout(120)  # every loop and server here is bounded; this is a backstop
 
 
 def _frame(value=0):
@@ -120,7 +122,8 @@ def test_config_from_env_and_bad_values(monkeypatch):
     monkeypatch.delenv("ROBOCOT_VLM_API_KEY", raising=False)
     monkeypatch.setenv("OPENAI_API_KEY", "sk-env")
     cfg = VLMConfig.from_env(timeout_s=5.0, model=None)
-    assert (cfg.base_url, cfg.model, cfg.api_key, cfg.timeout_s) == ("http://localhost:11434/v1", "llava", "sk-env", 5.0)
+    assert (cfg.base_url, cfg.model, cfg.timeout_s) == ("http://localhost:11434/v1", "llava", 5.0)
+    assert cfg.api_key == "sk-env"
     assert "sk-env" not in repr(cfg)
     with pytest.raises(ValueError, match="base_url must start with http:// or https://; got 'localhost'"):
         VLMConfig(base_url="localhost")

@@ -1,5 +1,6 @@
-"""A real loopback HTTP server speaking the OpenAI chat-completions protocol, scripted per test.
+"""Test doubles for the planner tests: a loopback chat-completions server and a tiny fake Encoder.
 
+The server speaks the OpenAI chat-completions protocol over real HTTP, scripted per test:
 `vlm_server.script(Reply(...), ...)` queues answers (good text, malformed bodies, HTTP errors, delays);
 when the queue is empty, `vlm_server.rule(request) -> Reply` answers (default: "1"). Every request is
 recorded with its headers and decoded images. The server binds 127.0.0.1 on an ephemeral port, runs in a
@@ -17,7 +18,10 @@ import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any, Callable
 
+import jax.numpy as jnp
 import numpy as np
+
+from robocot_jax.encoders.base import Encoder
 from robocot_jax.planner.vlm_client import VLMClient, VLMConfig
 
 TEST_KEY = "sk-test-SECRET-1234567890"
@@ -122,3 +126,17 @@ class ScriptedVLMServer:
                    backoff_s=0.01, max_backoff_s=0.2, requests_per_minute=0)
         cfg.update(overrides)
         return VLMClient(VLMConfig(**cfg))
+
+
+def fake_encoder(similarity="dot"):
+    """Video embedding = (mean red, mean blue) / 255 * 10; text "... is open" -> (1, 0), anything else -> (0, 1)."""
+    table = jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+
+    def encode_video(params, frames):
+        rgb = frames.astype(jnp.float32).mean(axis=(1, 2, 3)) / 255.0
+        return params["scale"] * jnp.stack([rgb[:, 0], rgb[:, 2]], axis=-1)
+
+    return Encoder(name="fake", init=lambda key: {"scale": jnp.float32(10.0)}, encode_video=encode_video,
+                   encode_text=lambda params, tokens: table[tokens[:, 0]],
+                   tokenize=lambda texts: np.array([[1 if "is open" in t else 2] for t in texts], np.int32),
+                   num_frames=2, embed_dim=2, similarity=similarity, min_size=8)

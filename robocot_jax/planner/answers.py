@@ -1,16 +1,26 @@
-"""Parsers for VLM answers: the decomposition's sections and numbered lists, and the judge's strict 1/0.
+"""VLM answers: parsing (decomposition lists, strict judge 1/0) and the on-disk answer cache.
 
 Decomposition answers are parsed leniently in form (numbered `1.` / `1)` items, `-`/`*` bullets, code
 fences, markdown emphasis, extra prose before or after) but strictly in content: the result must pass the
-library's schema check, else `VLMAnswerError` says what was missing.
+library's schema check, else `VLMAnswerError` says what was missing. The cache keeps answers under
+`cache_dir()/vlm/<kind>/<key>.json`, keyed by a hash of the request's identity (model, template text hash,
+task, image hash, ...) passed in as plain fields (the API key is never one), so a run that asked a VLM once
+is reproducible offline afterwards.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import re
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
 
 from robocot_jax.planner.library import LibraryError, PromptSet, validate_entry
 from robocot_jax.planner.vlm_client import VLMAnswerError
+from robocot_jax.utils.jax_setup import cache_dir
 
 _SECTION_RE = re.compile(
     r"^\W*(?P<name>sub[\s-]?goals?|failures?(?:\s+cases?|\s+prompts?)?|success(?:\s+description)?)\W*?:(?P<rest>.*)$",
@@ -72,3 +82,40 @@ def parse_judge_answer(answer: str) -> bool:
     if not match:
         raise VLMAnswerError(f"judge answer must be 1 or 0; got {answer[:80]!r}")
     return match.group(1) == "1"
+
+
+def text_digest(text: str) -> str:
+    """Short content hash of a template or prompt text."""
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class AnswerCache:
+    """`get(fields) -> str | None`, `put(fields, answer)`; one JSON file per entry, written atomically."""
+
+    def __init__(self, kind: str, root: str | Path | None = None):
+        self.folder = Path(root) if root is not None else cache_dir() / "vlm" / kind
+
+    @staticmethod
+    def key(fields: Mapping[str, Any]) -> str:
+        return hashlib.sha256(json.dumps(dict(fields), sort_keys=True).encode()).hexdigest()[:32]
+
+    def path(self, fields: Mapping[str, Any]) -> Path:
+        return self.folder / f"{self.key(fields)}.json"
+
+    def get(self, fields: Mapping[str, Any]) -> str | None:
+        path = self.path(fields)
+        if not path.is_file():
+            return None
+        entry = json.loads(path.read_text())
+        if entry.get("fields") != dict(fields):  # a hash collision or a hand-edited file
+            return None
+        return entry["answer"]
+
+    def put(self, fields: Mapping[str, Any], answer: str) -> Path:
+        path = self.path(fields)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump({"fields": dict(fields), "answer": answer}, f, indent=1)
+        os.replace(tmp, path)
+        return path

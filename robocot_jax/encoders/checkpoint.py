@@ -104,7 +104,7 @@ def save_checkpoint(
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    flat = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in flatten_params(params).items()}
+    flat = {k: np.array(v, dtype=np.float32, order="C") for k, v in flatten_params(params).items()}
     save_file(flat, str(folder / PARAMS_FILE))
     files = {PARAMS_FILE: sha256_file(folder / PARAMS_FILE)}
     for name, text in (extra_files or {}).items():

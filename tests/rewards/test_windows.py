@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -22,19 +23,22 @@ def test_hand_worked_example():
 
 @pytest.mark.parametrize("window,stride", [(30, 16), (16, 16), (5, 2), (8, 3), (1, 1), (40, 7)])
 def test_every_step_exactly_once(window, stride):
-    for total in list(range(1, 50)) + [77, 128, 500]:
-        for length in sorted({0, 1, total // 2, total - 1, total}):
-            starts, ends = (np.asarray(a) for a in windows.window_bounds(jnp.array(length), total, window, stride))
-            k = np.arange(len(starts))
-            given_from, given_to = k * stride, ends  # window k is given steps [kS, e_k)
-            idx = np.asarray(windows.step_window_index(total, stride))
-            assert len(starts) == -(-total // stride)
-            for t in range(length):
-                owners = np.flatnonzero((given_from <= t) & (t < given_to))
-                assert owners.tolist() == [idx[t]], (total, length, t)
-                assert starts[idx[t]] <= t < ends[idx[t]]  # the window sees the step's frame
-            assert np.all(ends - starts <= window) and np.all(ends <= max(length, 0)) and np.all(starts >= 0)
-            assert np.all((ends - starts == window) | (starts == 0))  # full length unless clamped at frame 0
+    # Window k's bounds depend on k and n only, so the bounds for a padded length T are the first ceil(T/S)
+    # of those for T = 500: one call covers every n in 0..500 (incl. n < W and n not a multiple of S).
+    for total in [1, 2, 15, 16, 17, 31, 77, 500]:
+        shape = jax.eval_shape(lambda n: windows.window_bounds(n, total, window, stride)[0], jnp.zeros(3, jnp.int32))
+        assert shape.shape == (3, -(-total // stride))
+    lengths = np.arange(501)
+    starts, ends = (np.asarray(a) for a in windows.window_bounds(jnp.asarray(lengths), 500, window, stride))
+    idx = np.asarray(windows.step_window_index(500, stride))
+    k = np.arange(starts.shape[1])
+    for length, s, e in zip(lengths, starts, ends):
+        steps = np.arange(length)[:, None]
+        owners = (k * stride <= steps) & (steps < e)  # window k is given steps [kS, e_k)
+        assert np.all(owners.sum(1) == 1) and np.all(np.argmax(owners, 1) == idx[:length]), length
+        assert np.all((s[idx[:length]] <= steps[:, 0]) & (steps[:, 0] < e[idx[:length]]))  # sees its frame
+        assert np.all(e - s <= window) and np.all(e <= length) and np.all(s >= 0)
+        assert np.all((e - s == window) | (s == 0))  # full length unless clamped at frame 0
 
 
 def test_resample_indices():

@@ -16,6 +16,7 @@ from robocot_jax.encoders.base import Encoder, check_frames
 
 ENCODERS: dict[str, str] = {
     "clip": "robocot_jax.encoders.clip",
+    "s3d": "robocot_jax.encoders.s3d",
     "default": "robocot_jax.encoders.small",
 }
 

@@ -53,7 +53,7 @@ def handle_pose(sim: Sim) -> tuple[jnp.ndarray, jnp.ndarray]:
     """MetaWorld's `_get_pos_objects` (handle geom xpos) and `_get_quat_objects` (x, y, z, w)."""
     offset_pos, offset_quat = _handle_offset()
     body = sim.model.body(DOOR_BODY).id
-    pos = sim.data.xpos[body] + sim.data.xmat[body] @ offset_pos
+    pos = sim.data.xpos[body] + jnp.reshape(sim.data.xmat[body], (3, 3)) @ offset_pos  # native xmat rows are flat
     return pos, xyzw_quat(_quat_mul(sim.data.xquat[body], jnp.asarray(offset_quat)))
 
 

@@ -77,7 +77,8 @@ def _judge_eval(args) -> int:
     else:
         cfg = {}
     judge = make_judge(args.judge, **cfg)
-    source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps)
+    source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps,
+                               rotate_180=args.rotate_180)
     report = evaluate_judge(judge, source, args.task, episodes=args.episodes, mix=parse_mix(args.mix), seed=args.seed)
     source.close()
     getattr(judge, "close", lambda: None)()
@@ -106,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--camera", default="corner2", help="MetaWorld camera for the final frame")
     ev.add_argument("--size", type=int, default=128, help="final frame height = width")
+    ev.add_argument("--rotate-180", action="store_true", help="turn the (upside-down) corner-camera frames upright")
     ev.add_argument("--max-steps", type=int, help="episode length (default: the env's 500)")
     ev.add_argument("--fallback", choices=("gt", "none"), default="gt", help="vlm judge's fallback on API failure")
     ev.add_argument("--encoder", default="default", help="encoder judge: a name in robocot_jax.encoders.ENCODERS")

@@ -76,6 +76,7 @@ class JudgeEvalReport:
     per_policy: dict[str, dict[str, Any]]
     rollout_s: float
     judge_s: float
+    episodes: list[dict[str, Any]]  # per episode: policy, seed, steps, gt flags, verdict, confidence
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -90,6 +91,9 @@ class JudgeEvalReport:
         for name, m in [*self.per_policy.items(), ("all", self.overall)]:
             rows.append(f"{name:<14}{m['n']:>4}{m['tp'] + m['fn']:>5}{m['tp']:>5}{m['fp']:>5}{m['fn']:>5}"
                         f"{m['tn']:>5}{fmt(m['precision']):>11}{fmt(m['recall']):>8}{fmt(m['accuracy']):>10}")
+        late = sum(ep["ever_success"] and not ep["success"] for ep in self.episodes)
+        if late:
+            rows.append(f"gt is the flag at the final step; {late} episode(s) succeeded earlier but not at the end")
         rows.append(f"rollouts {self.rollout_s:.1f}s, judging {self.judge_s:.1f}s")
         return "\n".join(rows)
 
@@ -109,4 +113,8 @@ def evaluate_judge(judge: Judge, source: RolloutSource, task: str, *, episodes: 
     policies = np.array([ep.policy for ep in rolled])
     per_policy = {p: agreement(verdict.success[policies == p], truth[policies == p])
                   for p in mix if np.any(policies == p)}
-    return JudgeEvalReport(task, judge.name, agreement(verdict.success, truth), per_policy, rollout_s, judge_s)
+    records = [{"policy": ep.policy, "seed": ep.seed, "steps": ep.steps, "success": ep.success,
+                "ever_success": ep.ever_success, "verdict": bool(v), "confidence": float(c)}
+               for ep, v, c in zip(rolled, verdict.success, verdict.confidence)]
+    return JudgeEvalReport(task, judge.name, agreement(verdict.success, truth), per_policy, rollout_s, judge_s,
+                           records)

@@ -50,13 +50,18 @@ def expert_policy(task: str):
 
 @dataclasses.dataclass
 class MetaWorldRollouts:
-    """Rollouts in `metaworld`'s gym env, rendering only the final frame (`camera`, `height` x `width`)."""
+    """Rollouts in `metaworld`'s gym env, rendering only the final frame (`camera`, `height` x `width`).
+
+    Frames are as MetaWorld returns them unless `rotate_180`."""
 
     camera: str = "corner2"
     height: int = 128
     width: int = 128
     max_steps: int | None = None  # None: the env's max_path_length (500)
     noise_std: float = 0.5  # for "noisy-expert", in action units ([-1, 1])
+    # MetaWorld's corner cameras are mounted upside down: through gymnasium's renderer their frames show the
+    # table upside down. rotate_180 turns them upright (a rotation, not a mirror) for judges that care.
+    rotate_180: bool = False
 
     def __post_init__(self):
         if self.height < 16 or self.width < 16:
@@ -103,7 +108,8 @@ class MetaWorldRollouts:
             ever = ever or success
             if terminated or truncated:
                 break
-        frame = np.ascontiguousarray(env.render(), dtype=np.uint8)
+        frame = env.render()
+        frame = np.ascontiguousarray(frame[::-1, ::-1] if self.rotate_180 else frame, dtype=np.uint8)
         return Episode(task, policy, seed, frame, success, ever, env.curr_path_length)
 
     def close(self) -> None:

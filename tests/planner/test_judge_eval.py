@@ -58,6 +58,18 @@ def test_rollouts_give_expert_successes_and_random_failures(episodes):
     assert image_digest(episodes[0].final_frame) != image_digest(episodes[2].final_frame)  # seeded goals differ
 
 
+def test_rollouts_are_deterministic_and_can_be_turned_upright(source, episodes):
+    real = source.source
+    again = real.rollout(TASK, "random", 1)
+    np.testing.assert_array_equal(again.final_frame, episodes[1].final_frame)
+    real.rotate_180 = True
+    try:
+        upright = real.rollout(TASK, "random", 1)
+    finally:
+        real.rotate_180 = False
+    np.testing.assert_array_equal(upright.final_frame, episodes[1].final_frame[::-1, ::-1])
+
+
 def test_every_task_has_an_expert_and_bad_names_fail():
     assert all(expert_policy(task) is not None for task in metaworld.ALL_V3_ENVIRONMENTS)
     with pytest.raises(ValueError, match="unknown MetaWorld task 'drawer-v3'"):
@@ -82,6 +94,8 @@ def test_gt_judge_agrees_with_itself(source, episodes):
     assert report.overall["precision"] == report.overall["recall"] == report.overall["accuracy"] == 1.0
     assert report.overall["tp"] == 2 and report.overall["tn"] == 2
     assert "precision" in report.table() and report.per_policy["random"]["tn"] == 2
+    assert [(ep["policy"], ep["seed"], ep["verdict"]) for ep in report.episodes] == \
+        [("expert", 0, True), ("random", 1, False), ("expert", 2, True), ("random", 3, False)]
 
 
 def test_vlm_judge_scored_by_a_rule_we_control(source, episodes, vlm_server, tmp_path):

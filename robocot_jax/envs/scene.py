@@ -148,12 +148,19 @@ def build_physics_model(config: SceneConfig) -> mujoco.MjModel:
         collides = bool(original.geom_contype[gid] or original.geom_conaffinity[gid])
         hit = next((k for k, (_, sel) in enumerate(selectors)
                     if (collides or "name" in sel) and _matches(sel, geom.name, body, gtype)), None)
-        if hit is None or gtype == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh_as_box = hit is not None and gtype == mujoco.mjtGeom.mjGEOM_MESH and selectors[hit][1].get("as") == "box"
+        if hit is None or (gtype == mujoco.mjtGeom.mjGEOM_MESH and not mesh_as_box):
             doomed.append(geom)
             continue
         used[hit] = True
         role, sel = selectors[hit]
         geom.contype, geom.conaffinity = ROLE_BITS[role]
+        if mesh_as_box:  # a mesh selected with "as": "box" becomes its bounding box (in the mesh's frame)
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, original.geom_quat[gid])
+            geom.type, geom.meshname, geom.size = mujoco.mjtGeom.mjGEOM_BOX, "", original.geom_aabb[gid][3:].copy()
+            geom.pos = original.geom_pos[gid] + rot.reshape(3, 3) @ original.geom_aabb[gid][:3]
+            geom.quat = original.geom_quat[gid].copy()
         if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
             radius, half = original.geom_size[gid][:2]
             if sel.get("as", "box") == "box":
@@ -220,8 +227,9 @@ def hand_reset_state(scene: str, hand_init_pos: tuple[float, float, float], fram
     model = visual_model(scene)
     data = mujoco.MjData(model)
     mujoco.mj_resetData(model, data)
+    target = np.asarray(hand_init_pos, dtype=np.float32)  # MetaWorld's init_config stores it as float32
     for _ in range(steps):
-        data.mocap_pos[0] = hand_init_pos
+        data.mocap_pos[0] = target
         data.mocap_quat[0] = (1.0, 0.0, 1.0, 0.0)
         data.ctrl[:] = (-1.0, 1.0)
         mujoco.mj_step(model, data, nstep=frame_skip)

@@ -104,6 +104,12 @@ class MultiprocessRenderer:
             raise
 
     def _receive(self, conn, expected: str):
+        """The worker's reply, or a RuntimeError if it reported an error or died (e.g. no GL context)."""
+        proc = self._procs[self._conns.index(conn)]
+        while not conn.poll(1.0):
+            if not proc.is_alive():
+                raise RuntimeError(f"render worker {proc.pid} died (exit code {proc.exitcode}); check MUJOCO_GL "
+                                   "and that the launching script guards its code with `if __name__ == '__main__':`")
         kind, payload = conn.recv()
         if kind != expected:
             raise RuntimeError(f"render worker failed:\n{payload}")

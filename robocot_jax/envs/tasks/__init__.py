@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from robocot_jax.envs.tasks import drawer
+from robocot_jax.envs.tasks import button, drawer
 from robocot_jax.envs.tasks.base import Task
 
 TASKS: dict[str, type[Task]] = {
     "drawer-open-v3": drawer.DrawerOpen,
     "drawer-close-v3": drawer.DrawerClose,
+    "button-press-topdown-v3": button.ButtonPressTopdown,
 }
 
 # The paper's 10 tasks (RoboCoT); `envs.check --tasks paper10` runs the registered ones.

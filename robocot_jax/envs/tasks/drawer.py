@@ -67,7 +67,7 @@ class DrawerOpen(_DrawerTask):
 
 @dataclasses.dataclass(frozen=True)
 class DrawerClose(_DrawerTask):
-    """Push the (fully open) drawer shut; success when the handle is within 5.5 cm of the closed position."""
+    """Push the (fully open) drawer shut; success when the handle is within 6.5 cm of the closed position."""
 
     name: ClassVar[str] = "drawer-close-v3"
     metaworld_class: ClassVar[str] = "SawyerDrawerCloseEnvV3"

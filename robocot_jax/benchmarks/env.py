@@ -1,0 +1,108 @@
+"""Env throughput: our MJX env (jit + vmap + scan) vs MetaWorld's gym env on one thread, same run.
+
+    python -m robocot_jax.bench env --tasks drawer-open-v3 --batch 1 64 --steps 100 --json
+
+Env steps are agent steps (each = frame_skip physics steps). Ours: `--steps` steps of `vmap(env.step)`
+under uniform random actions inside one `lax.scan`, timed after compilation (compile time reported
+separately), best of `--repeats`. MetaWorld: `--metaworld-steps` random-action steps of its gym env.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+
+def add_args(parser) -> None:
+    parser.add_argument("--tasks", default="drawer-open-v3", help="comma-separated names, paper10, or all")
+    parser.add_argument("--batch", type=int, nargs="+", default=[1, 64])
+    parser.add_argument("--steps", type=int, default=100, help="env steps per env inside the timed scan")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--metaworld-steps", type=int, default=1000)
+    parser.add_argument("--json", action="store_true")
+
+
+def metaworld_steps_per_second(name: str, steps: int, seed: int = 0) -> float:
+    """MetaWorld's own env, one thread, random actions, resets excluded from the timing."""
+    import numpy as np
+
+    from robocot_jax.envs import reference
+
+    env = reference.reference_env(name)
+    vec = reference.rand_vecs(env, 1, seed)[0]
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, size=(steps, 4)).astype(np.float32)
+    reference.reset_reference(env, vec)
+    elapsed, t = 0.0, 0
+    while t < steps:
+        chunk = min(steps - t, env.max_path_length - 1)
+        start = time.perf_counter()
+        for i in range(chunk):
+            env.step(actions[t + i])
+        elapsed += time.perf_counter() - start
+        t += chunk
+        reference.reset_reference(env, vec)
+    return steps / elapsed
+
+
+def ours_steps_per_second(name: str, batch: int, steps: int, repeats: int) -> dict:
+    """(env steps/s, compile seconds) for `batch` envs of our MJX env."""
+    import jax
+
+    from robocot_jax import envs
+
+    env = envs.make(name)
+    step = jax.vmap(env.step)
+
+    def rollout(state, key):
+        def body(carry, k):
+            actions = jax.random.uniform(k, (batch, env.action_size), minval=-1.0, maxval=1.0)
+            return step(carry, actions), ()
+
+        state, _ = jax.lax.scan(body, state, jax.random.split(key, steps))
+        return state
+
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
+    start = time.perf_counter()
+    compiled = jax.jit(rollout).lower(state, jax.random.PRNGKey(1)).compile()
+    compile_s = time.perf_counter() - start
+    best = float("inf")
+    for r in range(repeats):
+        start = time.perf_counter()
+        out = compiled(state, jax.random.PRNGKey(2 + r))
+        jax.block_until_ready(out.obs)
+        best = min(best, time.perf_counter() - start)
+    return {"steps_per_s": batch * steps / best, "compile_s": compile_s}
+
+
+def run(args) -> int:
+    import jax
+
+    from robocot_jax.envs.check import parse_tasks
+    from robocot_jax.envs.tasks import TASKS
+    from robocot_jax.utils.jax_setup import enable_compilation_cache
+
+    enable_compilation_cache()
+    if min(args.batch) < 1 or args.steps < 1 or args.repeats < 1 or args.metaworld_steps < 1:
+        raise SystemExit(f"--batch, --steps, --repeats, --metaworld-steps must be >= 1; got {args.batch}, "
+                         f"{args.steps}, {args.repeats}, {args.metaworld_steps}")
+    device = f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}"
+    rows = []
+    for name in parse_tasks(args.tasks):
+        if name not in TASKS:
+            print(json.dumps({"task": name, "status": "not registered"}) if args.json else f"{name}: not registered")
+            continue
+        mw = metaworld_steps_per_second(name, args.metaworld_steps)
+        for batch in args.batch:
+            ours = ours_steps_per_second(name, batch, args.steps, args.repeats)
+            row = {"task": name, "batch": batch, "steps": args.steps, "ours_steps_per_s": round(ours["steps_per_s"], 1),
+                   "compile_s": round(ours["compile_s"], 1), "metaworld_steps_per_s": round(mw, 1),
+                   "ratio": round(ours["steps_per_s"] / mw, 3), "device": device, "jax": jax.__version__}
+            rows.append(row)
+            if args.json:
+                print(json.dumps(row), flush=True)
+            else:
+                print(f"{name:26s} batch {batch:6d}  ours {row['ours_steps_per_s']:10.1f} env steps/s  "
+                      f"metaworld {mw:8.1f}/s  ratio {row['ratio']:7.3f}  compile {row['compile_s']:.1f}s  {device}",
+                      flush=True)
+    return 0

@@ -1,0 +1,98 @@
+"""Parity check CLI: our MJX env vs MetaWorld, per task.
+
+    python -m robocot_jax.envs.check --tasks paper10 --episodes 20 --json
+    python -m robocot_jax.envs.check --tasks drawer-open-v3,button-press-topdown-v3 --episodes 5 --render
+
+Per task: MetaWorld's scripted expert success in our env and in MetaWorld's (same random vectors,
+`--steps` limit), max reset-observation error, max hand distance under 50 shared random actions, and
+(with --render) the mean pixel difference of a reset frame. Tasks not registered yet are reported as
+such. Exit code 1 if a registered task misses a threshold (expert >= 0.9, obs <= 1e-3, hand <= 5 mm,
+pixels < 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+THRESHOLDS = {"expert": 0.9, "reset_obs": 1e-3, "hand_mm": 5.0, "pixels": 2.0}
+
+
+def parse_tasks(spec: str) -> list[str]:
+    from robocot_jax.envs.tasks import PAPER10, TASKS
+
+    if spec == "paper10":
+        return list(PAPER10)
+    if spec == "all":
+        return sorted(TASKS)
+    return [t for t in spec.split(",") if t]
+
+
+def check_task(name: str, episodes: int, steps: int, seed: int, render: bool) -> dict:
+    """All parity numbers for one registered task (see the module docstring)."""
+    from robocot_jax import envs
+    from robocot_jax.envs import parity, reference
+
+    started = time.time()
+    env = envs.make(name)
+    ref = reference.reference_env(name)
+    vecs = reference.rand_vecs(ref, episodes, seed)
+    row = {"task": name, "episodes": episodes}
+    row["reset_obs_error"] = parity.reset_obs_error(env, ref, vecs)
+    row.update({f"expert_{k}": v for k, v in parity.expert_success(env, ref, vecs, steps).items()})
+    row["hand_error_mm"] = 1000 * parity.hand_tracking_error(env, ref, vecs, steps=50, seed=seed)
+    if render:
+        row["render_mean_abs_diff"] = parity.render_error(env, vecs[0])["mean_abs_diff"]
+    row["passed"] = bool(row["expert_ours"] >= THRESHOLDS["expert"] and row["reset_obs_error"] <= THRESHOLDS["reset_obs"]
+                         and row["hand_error_mm"] <= THRESHOLDS["hand_mm"]
+                         and row.get("render_mean_abs_diff", 0.0) < THRESHOLDS["pixels"])
+    row["seconds"] = round(time.time() - started, 1)
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m robocot_jax.envs.check", description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", default="paper10", help="paper10, all (registered), or comma-separated names")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=500, help="expert step limit (MetaWorld's max_path_length)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--render", action="store_true", help="also compare a rendered reset frame")
+    parser.add_argument("--json", action="store_true", help="print one JSON object per task and a summary")
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or args.steps < 1:
+        parser.error(f"--episodes and --steps must be >= 1, got {args.episodes}, {args.steps}")
+
+    from robocot_jax.envs.tasks import TASKS
+    from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
+
+    setup_rendering()
+    enable_compilation_cache()
+    rows = []
+    for name in parse_tasks(args.tasks):
+        if name not in TASKS:
+            row = {"task": name, "status": "not registered", "passed": None,
+                   "note": f"not in robocot_jax.envs.tasks.TASKS (registered: {sorted(TASKS)})"}
+        else:
+            row = check_task(name, args.episodes, args.steps, args.seed, args.render)
+        rows.append(row)
+        if args.json:
+            print(json.dumps(row), flush=True)
+        elif "status" in row:
+            print(f"{name:26s} {row['status']}", flush=True)
+        else:
+            print(f"{name:26s} expert ours {row['expert_ours']:.2f}  metaworld {row['expert_metaworld']:.2f}  "
+                  f"reset obs err {row['reset_obs_error']:.1e}  hand err {row['hand_error_mm']:.2f} mm  "
+                  + (f"pixels {row['render_mean_abs_diff']:.2f}  " if "render_mean_abs_diff" in row else "")
+                  + f"{'PASS' if row['passed'] else 'FAIL'} ({row['seconds']} s)", flush=True)
+    checked = [r for r in rows if r["passed"] is not None]
+    summary = {"summary": True, "checked": len(checked), "passed": sum(r["passed"] for r in checked),
+               "not_registered": [r["task"] for r in rows if r["passed"] is None]}
+    print(json.dumps(summary) if args.json else f"passed {summary['passed']}/{summary['checked']} registered tasks; "
+          f"not registered: {summary['not_registered']}")
+    return 0 if all(r["passed"] for r in checked) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Parity measurements of our MJX env against MetaWorld (the installed package is the reference).
+
+All functions take the same random vectors for both sides and run our env batched (one compile per
+env and batch size): expert success, reset-observation error, hand tracking under random actions,
+rendered-frame difference.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from robocot_jax.envs import reference
+
+
+@functools.lru_cache(maxsize=None)
+def _batched(env: Any):
+    return jax.jit(jax.vmap(env.reset_to)), jax.jit(jax.vmap(env.step))
+
+
+def run_policy(env: Any, rand_vecs: np.ndarray, policy, steps: int) -> dict[str, np.ndarray]:
+    """Drive our env from `rand_vecs` [N, d] with a numpy policy (obs [39] -> action [4]) for `steps`.
+
+    Returns per-episode `first_success` (env step of the first success, -1 if none), the hand
+    trajectory `hand` [N, steps + 1, 3] (obs[:3], starting at reset) and `reward` [N, steps].
+    """
+    reset, step = _batched(env)
+    state = reset(jnp.asarray(rand_vecs, jnp.float32))
+    first = np.full(len(rand_vecs), -1)
+    hands, rewards = [np.asarray(state.obs[:, :3])], []
+    for t in range(steps):
+        obs = np.asarray(state.obs, dtype=np.float64)
+        actions = np.stack([policy(i, t, o) for i, o in enumerate(obs)]).astype(np.float32)
+        state = step(state, jnp.asarray(actions))
+        success = np.asarray(state.success) > 0
+        first[(first < 0) & success] = t + 1
+        hands.append(np.asarray(state.obs[:, :3]))
+        rewards.append(np.asarray(state.reward))
+    return {"first_success": first, "hand": np.stack(hands, axis=1), "reward": np.stack(rewards, axis=1)}
+
+
+def expert_success(env: Any, ref_env: Any, rand_vecs: np.ndarray, steps: int = 500) -> dict[str, Any]:
+    """MetaWorld's scripted expert in our env and in MetaWorld's, from the same random vectors."""
+    expert = reference.expert_policy(env.task.name)
+    ours = run_policy(env, rand_vecs, lambda i, t, o: expert(o), steps)["first_success"]
+    theirs = np.array([reference.run_reference_expert(ref_env, v, steps)[1] for v in rand_vecs])
+    return {"ours": float(np.mean(ours > 0)), "metaworld": float(np.mean(theirs > 0)),
+            "ours_steps": ours.tolist(), "metaworld_steps": theirs.tolist()}
+
+
+def reset_obs_error(env: Any, ref_env: Any, rand_vecs: np.ndarray) -> float:
+    """Max |our reset obs - MetaWorld's| over episodes and the 39 entries."""
+    reset, _ = _batched(env)
+    ours = np.asarray(reset(jnp.asarray(rand_vecs, jnp.float32)).obs)
+    theirs = np.stack([reference.reset_reference(ref_env, v) for v in rand_vecs])
+    return float(np.abs(ours - theirs).max())
+
+
+def hand_tracking_error(env: Any, ref_env: Any, rand_vecs: np.ndarray, steps: int = 50, seed: int = 0) -> float:
+    """Max hand-position distance (m) between the envs under the same uniform random actions."""
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(len(rand_vecs), steps, 4)).astype(np.float32)
+    ours = run_policy(env, rand_vecs, lambda i, t, o: actions[i, t], steps)["hand"]
+    worst = 0.0
+    for i, v in enumerate(rand_vecs):
+        obs = reference.reset_reference(ref_env, v)
+        hand = [obs[:3]]
+        for t in range(steps):
+            obs = ref_env.step(actions[i, t])[0]
+            hand.append(obs[:3])
+        worst = max(worst, float(np.linalg.norm(ours[i] - np.stack(hand), axis=-1).max()))
+    return worst
+
+
+def render_error(env: Any, rand_vec: np.ndarray, camera: str = "corner2", size: tuple[int, int] = (120, 160)
+                 ) -> dict[str, Any]:
+    """Mean |pixel| difference (0-255) between our bridge and MetaWorld's renderer at the same reset."""
+    from robocot_jax.envs.render import BatchRenderer
+
+    ref_env = reference.reference_env(env.task.name, render_mode="rgb_array", camera_name=camera, size=size)
+    reference.reset_reference(ref_env, rand_vec)
+    theirs = np.asarray(ref_env.render())
+    ref_env.close()
+    reset, _ = _batched(env)
+    state = reset(jnp.asarray(rand_vec, jnp.float32)[None])
+    renderer = BatchRenderer(env, size=size, camera=camera, threads=1)
+    ours = renderer.render(env.sim_state(state))[0]
+    renderer.close()
+    return {"mean_abs_diff": float(np.abs(ours.astype(np.float32) - theirs.astype(np.float32)).mean()),
+            "ours": ours, "metaworld": theirs}

@@ -1,0 +1,56 @@
+"""Env API and parity with MetaWorld (reduced CI version; full: `python -m robocot_jax.envs.check`)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from robocot_jax import envs
+from robocot_jax.envs import parity, reference
+
+
+def test_unknown_task_and_option_errors():
+    with pytest.raises(ValueError, match="unknown task 'drawer-opne-v3'.*drawer-open-v3"):
+        envs.make("drawer-opne-v3")
+    with pytest.raises(ValueError, match="unknown env option.*episode_len'.*episode_length"):
+        envs.make("drawer-open-v3", episode_len=10)
+    with pytest.raises(ValueError, match="exceeds"):
+        envs.make("drawer-open-v3", episode_length=501)
+
+
+def test_sizes_and_wrong_action_shape(task_pair):
+    env, _, vecs = task_pair("drawer-open-v3")
+    assert (env.observation_size, env.action_size, env.max_episode_steps) == (39, 4, 500)
+    with pytest.raises(ValueError, match=r"action must have shape \(4,\), got \(3,\)"):
+        env.step(None, jnp.zeros(3))
+
+
+def test_reset_obs_equals_metaworld(task_pair):
+    env, ref, vecs = task_pair("drawer-open-v3")
+    assert parity.reset_obs_error(env, ref, vecs) <= 1e-3
+
+
+def test_hand_and_reward_track_metaworld_under_random_actions(task_pair):
+    env, ref, vecs = task_pair("drawer-open-v3")
+    steps = 50
+    actions = np.random.default_rng(1).uniform(-1, 1, size=(len(vecs), steps, 4)).astype(np.float32)
+    ours = parity.run_policy(env, vecs, lambda i, t, o: actions[i, t], steps)
+    for i, v in enumerate(vecs):
+        obs = reference.reset_reference(ref, v)
+        hand, rewards = [obs[:3]], []
+        for t in range(steps):
+            obs, reward, *_ = ref.step(actions[i, t])
+            hand.append(obs[:3])
+            rewards.append(reward)
+        assert np.linalg.norm(ours["hand"][i] - np.stack(hand), axis=-1).max() <= 5e-3
+        np.testing.assert_allclose(ours["reward"][i], rewards, atol=0.05)
+
+
+@pytest.mark.parametrize("name,steps", [("drawer-open-v3", 160), ("drawer-close-v3", 200),
+                                        ("button-press-topdown-v3", 200)])
+def test_expert_succeeds_in_our_env(task_pair, name, steps):
+    env, ref, vecs = task_pair(name)
+    expert = reference.expert_policy(name)
+    first = parity.run_policy(env, vecs, lambda i, t, o: expert(o), steps)["first_success"]
+    theirs = [reference.run_reference_expert(ref, v, steps)[1] for v in vecs]
+    print(f"{name}: expert first-success steps ours {first.tolist()} metaworld {theirs}")
+    assert np.mean(first > 0) >= 0.75  # 3 of 4 here; the 20-episode >= 0.9 check is envs.check / slow test

@@ -1,0 +1,81 @@
+"""Scene compiler: inertias kept, only chosen primitives collide, cylinders converted, caches, hand reset."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from robocot_jax.envs import reference, scene
+
+
+@pytest.fixture(scope="module")
+def drawer_models():
+    return scene.physics_model("drawer"), scene.visual_model("drawer")
+
+
+def test_physics_model_keeps_inertia_and_drops_meshes(drawer_models):
+    phys, vis = drawer_models
+    np.testing.assert_allclose(phys.body_mass, vis.body_mass, atol=1e-12)
+    np.testing.assert_allclose(phys.body_inertia, vis.body_inertia, atol=1e-12)
+    np.testing.assert_allclose(phys.body_ipos, vis.body_ipos, atol=1e-12)
+    assert phys.nmesh == 0 and mujoco.mjtGeom.mjGEOM_MESH not in phys.geom_type
+    names = {phys.geom(g).name for g in range(phys.ngeom)}
+    assert {"rightclaw_it", "leftclaw_it", "rightpad_geom", "leftpad_geom"} <= names
+    assert phys.ngeom == 7  # 4 finger boxes + 3 handle capsules
+    assert phys.opt.iterations == 4 and phys.opt.ls_iterations == 8
+    assert phys.opt.timestep == vis.opt.timestep == 0.0025
+    # same joints and actuators, so qpos/ctrl layouts match the visual model
+    assert (phys.nq, phys.nv, phys.nu, phys.nmocap) == (vis.nq, vis.nv, vis.nu, vis.nmocap)
+    np.testing.assert_array_equal(phys.eq_data[0][6:], [-1.0, 0.0, 0.0, 0.0, 5.0])
+
+
+def test_gripper_never_collides_with_itself(drawer_models):
+    phys, _ = drawer_models
+    for a in range(phys.ngeom):
+        for b in range(phys.ngeom):
+            both_gripper = phys.geom_contype[a] == 1 and phys.geom_contype[b] == 1
+            if both_gripper:
+                assert not (phys.geom_contype[a] & phys.geom_conaffinity[b])
+
+
+def test_cylinders_become_boxes_of_same_extent():
+    phys = scene.physics_model("button_press_topdown")
+    vis = scene.visual_model("button_press_topdown")
+    cyl = [g for g in range(vis.ngeom) if vis.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER
+           and vis.body(vis.geom_bodyid[g]).name == "button" and vis.geom_contype[g]]
+    boxes = [g for g in range(phys.ngeom) if phys.body(phys.geom_bodyid[g]).name == "button"]
+    assert len(cyl) == len(boxes) == 3
+    for gv, gp in zip(cyl, boxes):
+        assert phys.geom_type[gp] == mujoco.mjtGeom.mjGEOM_BOX
+        r, h = vis.geom_size[gv][:2]
+        np.testing.assert_allclose(phys.geom_size[gp], [r, r, h])
+
+
+def test_bad_scene_inputs_raise_clear_errors():
+    with pytest.raises(ValueError, match="unknown scene 'nope'.*drawer"):
+        scene.SceneConfig.load("nope")
+    bad = scene.SceneConfig(name="t", xml="sawyer_xyz/sawyer_drawer.xml",
+                            colliders={"object": ({"body": "no_such_body"},)})
+    with pytest.raises(ValueError, match="matched no colliding geom"):
+        scene.build_physics_model(bad)
+    with pytest.raises(ValueError, match="bad collider selector"):
+        scene.build_physics_model(scene.SceneConfig(name="t", xml="sawyer_xyz/sawyer_drawer.xml",
+                                                    colliders={"object": ({"type": "box"},)}))
+
+
+def test_disk_cache_round_trip(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROBOCOT_JAX_CACHE", str(tmp_path))
+    built = scene.physics_model.__wrapped__("drawer", use_disk_cache=True)
+    files = list((tmp_path / "scenes").glob("drawer-*.mjb"))
+    assert len(files) == 1
+    loaded = scene.physics_model.__wrapped__("drawer", use_disk_cache=True)
+    for field in ("geom_size", "geom_type", "body_mass", "eq_data", "geom_contype"):
+        np.testing.assert_array_equal(getattr(built, field), getattr(loaded, field))
+
+
+def test_hand_reset_matches_metaworld():
+    ref = reference.reference_env("drawer-open-v3")
+    reference.reset_reference(ref, np.array([0.0, 0.9, 0.0]))
+    ours = scene.hand_reset_state("drawer", (0.0, 0.6, 0.2))
+    np.testing.assert_allclose(ours["qpos"][:9], ref.data.qpos[:9], atol=1e-9)
+    np.testing.assert_allclose(ours["mocap_pos"], ref.data.mocap_pos, atol=1e-9)
+    np.testing.assert_allclose(ours["qvel"][:9], ref.data.qvel[:9], atol=1e-9)

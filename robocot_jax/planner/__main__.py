@@ -89,7 +89,8 @@ def _judge_eval(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m robocot_jax.planner", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m robocot_jax.planner",
+                                     description="RoboCoT prompt sets (decompose) and success-judge evaluation (judge-eval)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log retries, cache hits and fallbacks")
     sub = parser.add_subparsers(dest="command", required=True)
     dec = sub.add_parser("decompose", help="print or write a task's prompt set")

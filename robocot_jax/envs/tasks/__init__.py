@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
-from robocot_jax.envs.tasks import button, drawer
+from robocot_jax.envs.tasks import button, door, drawer, faucet, soccer, window
 from robocot_jax.envs.tasks.base import Task
 
 TASKS: dict[str, type[Task]] = {
     "drawer-open-v3": drawer.DrawerOpen,
     "drawer-close-v3": drawer.DrawerClose,
     "button-press-topdown-v3": button.ButtonPressTopdown,
+    "window-open-v3": window.WindowOpen,
+    "window-close-v3": window.WindowClose,
+    "faucet-open-v3": faucet.FaucetOpen,
+    "faucet-close-v3": faucet.FaucetClose,
+    "door-open-v3": door.DoorOpen,
+    "door-close-v3": door.DoorClose,
+    "soccer-v3": soccer.Soccer,
 }
 
 # The paper's 10 tasks (RoboCoT); `envs.check --tasks paper10` runs the registered ones.

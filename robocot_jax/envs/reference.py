@@ -43,10 +43,20 @@ def expert_policy(name: str) -> Callable[[np.ndarray], np.ndarray]:
     return ENV_POLICY_MAP[name]().get_action
 
 
+# Resets that redraw their random vector while it fails a test: a frozen vector that fails loops forever.
+RESET_REDRAWS = {"soccer-v3": lambda v: np.linalg.norm(v[:2] - v[3:5]) < 0.15}  # ball >= 15 cm from the goal
+
+
 def rand_vecs(env: Any, count: int, seed: int) -> np.ndarray:
-    """`count` random vectors from MetaWorld's `_random_reset_space`, seeded."""
-    space = env._random_reset_space
-    return np.random.default_rng(seed).uniform(space.low, space.high, size=(count, space.low.size))
+    """`count` random vectors from MetaWorld's `_random_reset_space`, seeded, skipping ones its reset redraws."""
+    space, rng = env._random_reset_space, np.random.default_rng(seed)
+    redraw = RESET_REDRAWS.get(env_name(env), lambda v: False)
+    vecs: list[np.ndarray] = []
+    while len(vecs) < count:
+        vec = rng.uniform(space.low, space.high)
+        if not redraw(vec):
+            vecs.append(vec)
+    return np.stack(vecs)
 
 
 def run_reference_expert(env: Any, rand_vec: np.ndarray, steps: int = 500) -> tuple[bool, int]:

@@ -1,10 +1,10 @@
 """The small video/text encoder family behind the embedded default (`get_encoder("default")`).
 
-Video tower (fast enough for >= 100k windows/s on one H100 at the defaults): frames are centre-cropped and
-resized (bilinear) to `image_size`, mapped to [-1, 1], cut into `patch_time x patch_size^2` tubelets by a
-strided 3D conv, then stages of factorised space-time residual blocks (LayerNorm -> 1x3x3 conv -> GELU ->
-3x1x1 conv -> GELU -> 1x1x1 conv, added back), each later stage halving H, W and widening; LayerNorm, mean over
-(T, H, W), linear projection to `embed_dim`.  Text tower: word embeddings + learned positions, pre-LN
+Video tower (aimed at >= 100k windows/s on one H100 at the defaults): frames are centre-cropped and resized
+(bilinear) to `image_size`, mapped to [-1, 1], cut into `patch_time x patch_size^2` tubelets (a linear map of
+each tubelet = a 3D conv with stride = kernel), then stages of factorised space-time residual blocks
+(`SpaceTimeBlock`), each later stage halving H, W (2x2 stride-2 patch merge) and widening; LayerNorm, mean
+over (T, H, W), linear projection to `embed_dim`.  Text tower: word embeddings + learned positions, pre-LN
 transformer blocks with a padding mask, final LayerNorm, mean over the non-padding tokens, linear projection.
 Similarity is cosine; `logit_scale` (learned temperature, CLIP-style, init log(1/0.07)) is for training.
 Weights ship as a checkpoint folder (`checkpoint.py`: params.safetensors + config.json + vocab.txt, sha256
@@ -57,16 +57,31 @@ class SmallEncoderConfig:
             raise ValueError(f"text_width={self.text_width} must be a multiple of text_heads={self.text_heads}")
 
 
+def space_to_depth(x: jnp.ndarray, pt: int, ps: int) -> jnp.ndarray:
+    """`[B, T, H, W, C]` -> `[B, T/pt, H/ps, W/ps, pt*ps*ps*C]` (non-overlapping tubelets as channels)."""
+    b, t, h, w, c = x.shape
+    x = x.reshape(b, t // pt, pt, h // ps, ps, w // ps, ps, c).transpose(0, 1, 3, 5, 2, 4, 6, 7)
+    return x.reshape(b, t // pt, h // ps, w // ps, pt * ps * ps * c)
+
+
 class SpaceTimeBlock(nn.Module):
+    """x + mix(GELU(temporal(GELU(spatial(LN x))))): a 3x3 2D conv per frame, then a width-3 temporal conv
+    as one matmul over [x(t-1), x(t), x(t+1)] (zero padded), then a zero-initialised 1x1 projection.
+    Strided/temporal ops are reshapes + matmuls and the only true conv is 2D, which GPUs run fastest."""
+
     width: int
     dtype: Any
 
     @nn.compact
     def __call__(self, x):
-        h = nn.LayerNorm(dtype=self.dtype, name="norm")(x)
-        h = nn.gelu(nn.Conv(self.width, (1, 3, 3), padding="SAME", dtype=self.dtype, name="spatial")(h))
-        h = nn.gelu(nn.Conv(self.width, (3, 1, 1), padding="SAME", dtype=self.dtype, name="temporal")(h))
-        return x + nn.Dense(self.width, dtype=self.dtype, kernel_init=nn.initializers.zeros, name="mix")(h)
+        b, t, h, w, c = x.shape
+        y = nn.LayerNorm(dtype=self.dtype, name="norm")(x).reshape(b * t, h, w, c)
+        y = nn.gelu(nn.Conv(self.width, (3, 3), padding="SAME", dtype=self.dtype, name="spatial")(y))
+        y = y.reshape(b, t, h, w, self.width)
+        padded = jnp.pad(y, ((0, 0), (1, 1), (0, 0), (0, 0), (0, 0)))
+        y = jnp.concatenate([padded[:, :-2], y, padded[:, 2:]], axis=-1)
+        y = nn.gelu(nn.Dense(self.width, dtype=self.dtype, name="temporal")(y))
+        return x + nn.Dense(self.width, dtype=self.dtype, kernel_init=nn.initializers.zeros, name="mix")(y)
 
 
 class VideoTower(nn.Module):
@@ -77,12 +92,12 @@ class VideoTower(nn.Module):
     def __call__(self, x):
         """Normalised `[B, T, S, S, 3]` -> `[B, embed_dim]`."""
         c = self.cfg
-        tube = (c.patch_time, c.patch_size, c.patch_size)
-        x = nn.Conv(c.widths[0], tube, strides=tube, padding="VALID", dtype=self.dtype, name="stem")(x)
+        x = space_to_depth(x, c.patch_time, c.patch_size)
+        x = nn.Dense(c.widths[0], dtype=self.dtype, name="stem")(x)  # = a tubelet conv with stride = kernel
         for stage, width in enumerate(c.widths):
             if stage:
                 x = nn.LayerNorm(dtype=self.dtype, name=f"down{stage}_norm")(x)
-                x = nn.Conv(width, (1, 2, 2), strides=(1, 2, 2), padding="VALID", dtype=self.dtype, name=f"down{stage}")(x)
+                x = nn.Dense(width, dtype=self.dtype, name=f"down{stage}")(space_to_depth(x, 1, 2))  # 2x2 stride 2
             for block in range(c.blocks_per_stage):
                 x = SpaceTimeBlock(width, self.dtype, name=f"stage{stage}_block{block}")(x)
         x = nn.LayerNorm(dtype=self.dtype, name="final_norm")(x).astype(jnp.float32).mean(axis=(1, 2, 3))

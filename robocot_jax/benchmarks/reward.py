@@ -1,0 +1,149 @@
+"""Reward throughput: `python -m robocot_jax.bench reward --encoder s3d|clip|default [--batch N ...]`.
+
+What is timed: one jitted call that encodes N windows (uint8 `[N, F, H, W, 3]` already on the device, F =
+the encoder's `num_frames`: 1 for CLIP, whose window is its last frame) and scores each with RoboCoT's eq. 3
+against P positive and Q failure prompt embeddings -> `[N]` rewards.  Text embeddings are computed once per
+run in real use, so random ones stand in here (the tokenizer needs no weights).  Weights are random (the
+speed does not depend on their values).  Reported per batch size: windows/s, frames/s (F frames a window),
+the median call time, compile time (lower + compile), FLOPs per window from XLA's cost analysis, and the
+arithmetic bound: the device's matmul rate (a big matmul measured in the same run, same dtype) divided by
+FLOPs per window, i.e. the windows/s the encoder would reach if every FLOP ran at matmul speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ENCODERS = ("default", "clip", "s3d")
+NATIVE_SIZE = {"default": 64, "clip": 224, "s3d": 224}
+
+
+def add_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--encoder", choices=ENCODERS, default="default")
+    parser.add_argument("--batch", type=int, nargs="+", default=None,
+                        help="windows per call (default: 256 1024 4096 16384 on GPU, 4 16 on CPU; CLIP/S3D / 8)")
+    parser.add_argument("--dtype", choices=("bf16", "fp32"), default="bf16")
+    parser.add_argument("--size", type=int, default=None, help="frame H = W fed in (default: the encoder's own)")
+    parser.add_argument("--num-frames", type=int, default=None, help="s3d/default: frames per window override")
+    parser.add_argument("--positives", type=int, default=3)
+    parser.add_argument("--negatives", type=int, default=2)
+    parser.add_argument("--iters", type=int, default=10, help="timed calls per batch size (median reported)")
+    parser.add_argument("--matmul", type=int, default=None, help="matmul size for the rate (8192 GPU, 1024 CPU)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def build_encoder(name: str, dtype: str, num_frames: int | None):
+    """(Encoder, params) with random weights; s3d is the other module's, imported lazily."""
+    from robocot_jax.encoders import get_encoder
+
+    if name == "default":
+        from robocot_jax.encoders.small import SmallEncoderConfig
+
+        cfg = SmallEncoderConfig(num_frames=num_frames) if num_frames else None
+        encoder = get_encoder("default", config=cfg, vocab=["robot", "drawer"], dtype=dtype)
+    elif name == "clip":
+        if num_frames not in (None, 1):
+            raise ValueError(f"--num-frames: CLIP scores one frame per window; got {num_frames}")
+        encoder = get_encoder("clip", dtype=dtype)
+    else:
+        extra = {"num_frames": num_frames} if num_frames else {}
+        encoder = get_encoder("s3d", dtype=dtype, **extra)
+    return encoder, jax.jit(encoder.init)(jax.random.PRNGKey(0))
+
+
+def window_reward_fn(encoder):
+    """(params, positives, negatives, clips) -> eq. 3 reward per clip; the function the bench times."""
+    from robocot_jax.rewards import formulas
+
+    def fn(params, positives, negatives, clips):
+        z = encoder.encode_video(params, clips)
+        pos = formulas.similarity(z, positives, encoder.similarity)
+        neg = formulas.similarity(z, negatives, encoder.similarity)
+        return formulas.robocot_nce(pos, neg, 1.0)
+
+    return jax.jit(fn)
+
+
+def flops_of(compiled) -> float:
+    cost = compiled.cost_analysis()
+    if isinstance(cost, (list, tuple)):
+        cost = cost[0] if cost else {}
+    return float((cost or {}).get("flops", float("nan")))
+
+
+def median_seconds(call, iters: int) -> float:
+    jax.block_until_ready(call())  # warm-up (first execution)
+    times = []
+    for _ in range(iters):
+        start = time.perf_counter()
+        jax.block_until_ready(call())
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def matmul_rate(size: int, dtype) -> float:
+    """Measured FLOP/s of a `size x size` matmul in `dtype` on the default device."""
+    a = jax.random.normal(jax.random.PRNGKey(1), (size, size), jnp.float32).astype(dtype)
+    b = jax.random.normal(jax.random.PRNGKey(2), (size, size), jnp.float32).astype(dtype)
+    mm = jax.jit(lambda x, y: x @ y)
+    return 2.0 * size**3 / median_seconds(lambda: mm(a, b), 5)
+
+
+def run(args: argparse.Namespace) -> int:
+    from robocot_jax.utils.jax_setup import enable_compilation_cache
+
+    enable_compilation_cache()
+    on_gpu = jax.default_backend() == "gpu"
+    heavy = args.encoder != "default"
+    batches = args.batch or ([256, 1024, 4096, 16384] if on_gpu else [4, 16])
+    if args.batch is None and heavy:
+        batches = [max(1, b // 8) for b in batches]
+    if min(batches) < 1 or args.iters < 1:
+        raise SystemExit(f"--batch values and --iters must be >= 1; got {batches}, {args.iters}")
+    try:
+        encoder, params = build_encoder(args.encoder, args.dtype, args.num_frames)
+    except (ValueError, ModuleNotFoundError, ImportError) as err:
+        print(f"bench reward: encoder {args.encoder!r} is not available: {err}")
+        return 2
+    size = args.size or NATIVE_SIZE[args.encoder]
+    fn = window_reward_fn(encoder)
+    key = jax.random.PRNGKey(3)
+    positives = jax.random.normal(key, (args.positives, encoder.embed_dim))
+    negatives = jax.random.normal(jax.random.fold_in(key, 1), (args.negatives, encoder.embed_dim))
+    dtype = jnp.bfloat16 if args.dtype == "bf16" else jnp.float32
+    rate = matmul_rate(args.matmul or (8192 if on_gpu else 1024), dtype)
+    device = jax.devices()[0]
+    rows = []
+    for batch in batches:
+        clips = jax.random.randint(jax.random.fold_in(key, batch), (batch, encoder.num_frames, size, size, 3),
+                                   0, 256, jnp.int32).astype(jnp.uint8)
+        start = time.perf_counter()
+        compiled = fn.lower(params, positives, negatives, clips).compile()
+        compile_s = time.perf_counter() - start
+        seconds = median_seconds(lambda: compiled(params, positives, negatives, clips), args.iters)
+        flops = flops_of(compiled) / batch
+        rows.append({
+            "encoder": args.encoder, "dtype": args.dtype, "batch": batch, "frames_per_window": encoder.num_frames,
+            "size": size, "windows_per_s": batch / seconds, "frames_per_s": batch * encoder.num_frames / seconds,
+            "ms_per_call": 1e3 * seconds, "compile_s": compile_s, "gflop_per_window": flops / 1e9,
+            "bound_windows_per_s": rate / flops if flops > 0 else float("nan"),
+        })
+    report = {"device": f"{device.platform}:{device.device_kind}", "jax": jax.__version__,
+              "matmul_tflops": rate / 1e12, "rows": rows}
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(f"device {report['device']}  jax {jax.__version__}  matmul {rate / 1e12:.2f} TFLOP/s ({args.dtype})")
+        print(f"{'encoder':8} {'dtype':5} {'batch':>6} {'windows/s':>11} {'frames/s':>11} {'ms/call':>9} "
+              f"{'compile s':>9} {'GFLOP/win':>9} {'bound win/s':>11}")
+        for r in rows:
+            print(f"{r['encoder']:8} {r['dtype']:5} {r['batch']:6d} {r['windows_per_s']:11.1f} {r['frames_per_s']:11.1f} "
+                  f"{r['ms_per_call']:9.2f} {r['compile_s']:9.2f} {r['gflop_per_window']:9.4f} {r['bound_windows_per_s']:11.1f}")
+    return 0 if all(np.isfinite(r["windows_per_s"]) for r in rows) else 1

@@ -22,11 +22,23 @@ BACKENDS = {
 
 def make_renderer(backend: str, model, camera: str = "corner2", size: tuple[int, int] = (84, 84),
                   options: RenderOptions = RenderOptions(), **kwargs):
-    """A renderer object with `.render(SimStates) -> uint8 [N, H, W, 3]` and `.close()`."""
+    """A renderer with `.render(SimStates | env.sim_state dict) -> uint8 [*lead, H, W, 3]` and `.close()`.
+
+    kwargs: `moved_bodies`/`moved_sites` (names whose positions the states carry), and for multiprocess/warp
+    `capacity` (largest batch per pass; warp renders exactly that many worlds per call).
+    """
     if backend not in BACKENDS:
         raise ValueError(f"render backend {backend!r} is not supported; choose one of {tuple(BACKENDS)}")
     module, name = BACKENDS[backend]
     return getattr(importlib.import_module(module), name)(model, camera, size, options, **kwargs)
 
 
-__all__ = ["BACKENDS", "RenderOptions", "SimStates", "make_renderer"]
+def renderer_for_env(env, backend: str, camera: str = "corner2", size: tuple[int, int] = (84, 84),
+                     options: RenderOptions = RenderOptions(), **kwargs):
+    """`make_renderer` for a `robocot_jax.envs.make(...)` env: its visual model and moved bodies/sites;
+    `.render(env.sim_state(state))` then gives the same frames as the env's render bridge (renderer backend)."""
+    return make_renderer(backend, env.visual_model, camera, size, options, moved_bodies=env.task.moved_bodies,
+                         moved_sites=env.task.moved_sites, **kwargs)
+
+
+__all__ = ["BACKENDS", "RenderOptions", "SimStates", "make_renderer", "renderer_for_env"]

@@ -14,21 +14,42 @@ import numpy as np
 
 
 class SimStates(NamedTuple):
-    """A batch of simulator states, leading axis N (numpy or jax arrays; a NamedTuple is a jax pytree)."""
+    """A batch of simulator states, leading axis N (numpy or jax arrays; a NamedTuple is a jax pytree).
+
+    `body_pos`/`site_pos` are the reset-time positions of the bodies/sites a task moves per episode
+    (MetaWorld places objects through the model, not qpos); their ids are given to the renderer.
+    """
 
     qpos: Any  # [N, nq]
     qvel: Any  # [N, nv]
     mocap_pos: Any  # [N, nmocap, 3]
     mocap_quat: Any  # [N, nmocap, 4]
-
-    @classmethod
-    def from_data(cls, data: Any) -> "SimStates":
-        """Take the four fields from a batched mjx.Data (or anything with those attributes)."""
-        return cls(data.qpos, data.qvel, data.mocap_pos, data.mocap_quat)
+    body_pos: Any  # [N, len(body_ids), 3]
+    site_pos: Any  # [N, len(site_ids), 3]
 
     @property
     def batch(self) -> int:
         return int(self.qpos.shape[0])
+
+
+def as_states(sim: Any) -> tuple[SimStates, tuple[int, ...]]:
+    """(SimStates with one leading axis, the original leading axes) from SimStates or the env's `sim_state` dict.
+
+    The env's dict (`robocot_jax.envs.env.MetaWorldEnv.sim_state`) may have leading axes [N] or [N, T].
+    """
+    if isinstance(sim, dict):
+        missing = [k for k in SimStates._fields if k not in sim]
+        if missing:
+            raise ValueError(f"sim_state lacks {missing}; pass env.sim_state(state) or a dict with {SimStates._fields}")
+        sim = SimStates(*(sim[k] for k in SimStates._fields))
+    if not isinstance(sim, SimStates):
+        raise ValueError(f"states must be SimStates or an env.sim_state dict; got {type(sim).__name__}")
+    lead = tuple(np.shape(sim.qpos)[:-1])
+    if not lead:
+        raise ValueError(f"SimStates.qpos needs a leading batch axis; got shape {np.shape(sim.qpos)}")
+    flat = [np.asarray(x) for x in sim]
+    trailing = [x.shape[len(lead):] for x in flat]
+    return SimStates(*(x.reshape((-1,) + t) for x, t in zip(flat, trailing))), lead
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,28 +92,78 @@ def check_size(model: mujoco.MjModel, size: tuple[int, int]) -> tuple[int, int]:
     return height, width
 
 
-def check_states(model: mujoco.MjModel, states: SimStates) -> SimStates:
+def check_states(model: mujoco.MjModel, states: SimStates, body_ids: np.ndarray, site_ids: np.ndarray) -> SimStates:
     """Raise a ValueError naming the field whose shape does not match `model`; returns `states`."""
-    n = states.qpos.shape[0] if getattr(states.qpos, "ndim", 0) == 2 else None
+    n = states.batch
     expected = {
         "qpos": (n, model.nq),
         "qvel": (n, model.nv),
         "mocap_pos": (n, model.nmocap, 3),
         "mocap_quat": (n, model.nmocap, 4),
+        "body_pos": (n, len(body_ids), 3),
+        "site_pos": (n, len(site_ids), 3),
     }
     for name, shape in expected.items():
-        got = tuple(getattr(states, name).shape)
-        if n is None or got != shape:
-            raise ValueError(f"SimStates.{name} must have shape [N, ...] = {('N',) + shape[1:]} for this model; got {got}")
+        got = tuple(np.shape(getattr(states, name)))
+        if got != shape:
+            raise ValueError(f"SimStates.{name} must have shape {('N',) + shape[1:]} for this model; got {got}")
     return states
 
 
-def set_state(model: mujoco.MjModel, data: mujoco.MjData, states: SimStates, i: int) -> None:
-    """Write state `i` into `data` and compute what rendering reads (poses, cameras, lights)."""
-    data.qpos[:] = states.qpos[i]
-    data.qvel[:] = states.qvel[i]
-    data.mocap_pos[:] = states.mocap_pos[i]
-    data.mocap_quat[:] = states.mocap_quat[i]
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
-    mujoco.mj_camlight(model, data)
+def moved_ids(model: mujoco.MjModel, bodies: tuple[str, ...], sites: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Ids of the per-episode moved bodies and sites (a task's `moved_bodies`/`moved_sites`), checked by name."""
+    ids = []
+    for kind, names in ((mujoco.mjtObj.mjOBJ_BODY, bodies), (mujoco.mjtObj.mjOBJ_SITE, sites)):
+        found = np.array([mujoco.mj_name2id(model, kind, n) for n in names], dtype=np.int64)
+        if (found < 0).any():
+            raise ValueError(f"{kind.name} names {[n for n, i in zip(names, found) if i < 0]} are not in the model")
+        ids.append(found)
+    return ids[0], ids[1]
+
+
+def set_state(model: mujoco.MjModel, data: mujoco.MjData, states: SimStates, i: int, body_ids: np.ndarray,
+              site_ids: np.ndarray) -> None:
+    """Write state `i` into `model` (moved bodies/sites; pass a private copy) and `data`, then `mj_forward`.
+
+    The same steps as the env's render bridge (`robocot_jax.envs.render`), so frames match it exactly.
+    """
+    if len(body_ids):
+        model.body_pos[body_ids] = states.body_pos[i]
+    if len(site_ids):
+        model.site_pos[site_ids] = states.site_pos[i]
+    data.qpos[:], data.qvel[:] = states.qpos[i], states.qvel[i]
+    data.mocap_pos[:], data.mocap_quat[:] = states.mocap_pos[i], states.mocap_quat[i]
+    mujoco.mj_forward(model, data)
+
+
+class BackendRenderer:
+    """Shared front of every backend: checks camera/size/moved names once, and shapes `render`'s input/output.
+
+    Subclasses implement `_render_flat(states: SimStates) -> uint8 [N, H, W, 3]` and `close()`.
+    """
+
+    def __init__(self, model: mujoco.MjModel, camera: str, size: tuple[int, int], options: RenderOptions,
+                 moved_bodies: tuple[str, ...] = (), moved_sites: tuple[str, ...] = ()):
+        self.model, self.camera, self.options = model, camera, options
+        self.height, self.width = check_size(model, size)
+        self.camera_id = camera_id(model, camera)
+        self.moved_bodies, self.moved_sites = tuple(moved_bodies), tuple(moved_sites)
+        self.body_ids, self.site_ids = moved_ids(model, self.moved_bodies, self.moved_sites)
+
+    def render(self, sim: Any) -> np.ndarray:
+        """Frames uint8 [*lead, H, W, 3] for SimStates or an `env.sim_state` dict with leading axes `lead`."""
+        states, lead = as_states(sim)
+        check_states(self.model, states, self.body_ids, self.site_ids)
+        return self._render_flat(states).reshape(lead + (self.height, self.width, 3))
+
+    def _render_flat(self, states: SimStates) -> np.ndarray:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

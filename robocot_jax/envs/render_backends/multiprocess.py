@@ -16,24 +16,23 @@ from multiprocessing import shared_memory
 
 import numpy as np
 
-from robocot_jax.envs.render_backends.base import RenderOptions, SimStates, camera_id, check_size, check_states
+from robocot_jax.envs.render_backends.base import BackendRenderer, RenderOptions, SimStates
 
-_FIELDS = ("qpos", "qvel", "mocap_pos", "mocap_quat")
-
-
-def _state_width(model) -> int:
-    return model.nq + model.nv + 7 * model.nmocap
+def _field_shapes(model, nbody: int, nsite: int) -> tuple[tuple[int, ...], ...]:
+    """Per-state shapes of the SimStates fields, in field order."""
+    return ((model.nq,), (model.nv,), (model.nmocap, 3), (model.nmocap, 4), (nbody, 3), (nsite, 3))
 
 
-def _split(model, packed: np.ndarray) -> SimStates:
-    """View a packed float64 [N, nq+nv+7*nmocap] buffer as SimStates."""
-    n, a, b, c = packed.shape[0], model.nq, model.nq + model.nv, model.nq + model.nv + 3 * model.nmocap
-    return SimStates(packed[:, :a], packed[:, a:b], packed[:, b:c].reshape(n, model.nmocap, 3),
-                     packed[:, c:].reshape(n, model.nmocap, 4))
+def _views(packed: np.ndarray, shapes) -> SimStates:
+    """View a packed float64 [N, sum of field sizes] buffer as SimStates (no copy)."""
+    sizes = [int(np.prod(s)) for s in shapes]
+    offsets = np.cumsum([0] + sizes)
+    n = packed.shape[0]
+    return SimStates(*(packed[:, a:b].reshape((n,) + s) for a, b, s in zip(offsets[:-1], offsets[1:], shapes)))
 
 
 def _worker(conn, model_bytes: bytes, camera: str, size: tuple[int, int], options: RenderOptions,
-            in_name: str, out_name: str, capacity: int) -> None:
+            moved: tuple[tuple[str, ...], tuple[str, ...]], in_name: str, out_name: str, capacity: int) -> None:
     """Worker loop: build a SceneRenderer, then render (start, stop) slices until told to stop (None)."""
     from robocot_jax.utils.jax_setup import setup_rendering
 
@@ -43,12 +42,13 @@ def _worker(conn, model_bytes: bytes, camera: str, size: tuple[int, int], option
         from robocot_jax.envs.render_backends.scene_renderer import SceneRenderer
 
         model = pickle.loads(model_bytes)
+        shapes = _field_shapes(model, len(moved[0]), len(moved[1]))
         shm_in = shared_memory.SharedMemory(name=in_name)
         shm_out = shared_memory.SharedMemory(name=out_name)
-        packed = np.ndarray((capacity, _state_width(model)), np.float64, buffer=shm_in.buf)
+        packed = np.ndarray((capacity, sum(int(np.prod(s)) for s in shapes)), np.float64, buffer=shm_in.buf)
         frames = np.ndarray((capacity, size[0], size[1], 3), np.uint8, buffer=shm_out.buf)
-        states = _split(model, packed)
-        renderer = SceneRenderer(model, camera, size, options)
+        states = _views(packed, shapes)
+        renderer = SceneRenderer(model, camera, size, options, *moved)
         conn.send(("ready", os.getpid()))
         while (job := conn.recv()) is not None:
             for i in range(*job):
@@ -65,7 +65,7 @@ def _worker(conn, model_bytes: bytes, camera: str, size: tuple[int, int], option
                 shm.close()
 
 
-class MultiprocessRenderer:
+class MultiprocessRenderer(BackendRenderer):
     """Renders batches of states over `options.workers` processes (0: one per core); same frames as SceneRenderer.
 
     `capacity` is the largest batch rendered in one pass (larger batches go in chunks). Use as a context
@@ -73,19 +73,20 @@ class MultiprocessRenderer:
     """
 
     def __init__(self, model, camera: str = "corner2", size: tuple[int, int] = (84, 84),
-                 options: RenderOptions = RenderOptions(), capacity: int = 1024):
+                 options: RenderOptions = RenderOptions(), moved_bodies: tuple[str, ...] = (),
+                 moved_sites: tuple[str, ...] = (), capacity: int = 1024):
+        super().__init__(model, camera, size, options, moved_bodies, moved_sites)
         if not isinstance(capacity, int) or capacity < 1:
             raise ValueError(f"capacity must be an int >= 1; got {capacity!r}")
-        self.model, self.camera, self.options, self.capacity = model, camera, options, capacity
-        self.height, self.width = check_size(model, size)
-        camera_id(model, camera)
-        workers = options.workers or os.cpu_count() or 1
-        self.num_workers = min(workers, capacity)
-        self._shm_in = shared_memory.SharedMemory(create=True, size=capacity * _state_width(model) * 8)
-        self._shm_out = shared_memory.SharedMemory(create=True, size=capacity * self.height * self.width * 3)
-        self._packed = np.ndarray((capacity, _state_width(model)), np.float64, buffer=self._shm_in.buf)
-        self._frames = np.ndarray((capacity, self.height, self.width, 3), np.uint8, buffer=self._shm_out.buf)
+        self.capacity = capacity
+        self.num_workers = min(options.workers or os.cpu_count() or 1, capacity)
+        self._shapes = _field_shapes(model, len(self.body_ids), len(self.site_ids))
+        width = sum(int(np.prod(s)) for s in self._shapes)
         self._conns, self._procs = [], []
+        self._shm_in = shared_memory.SharedMemory(create=True, size=capacity * width * 8)
+        self._shm_out = shared_memory.SharedMemory(create=True, size=capacity * self.height * self.width * 3)
+        self._packed = np.ndarray((capacity, width), np.float64, buffer=self._shm_in.buf)
+        self._frames = np.ndarray((capacity, self.height, self.width, 3), np.uint8, buffer=self._shm_out.buf)
         ctx = mp.get_context("spawn")
         model_bytes = pickle.dumps(model)
         try:
@@ -93,7 +94,7 @@ class MultiprocessRenderer:
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(target=_worker, daemon=True, args=(
                     child, model_bytes, camera, (self.height, self.width), options,
-                    self._shm_in.name, self._shm_out.name, capacity))
+                    (self.moved_bodies, self.moved_sites), self._shm_in.name, self._shm_out.name, capacity))
                 proc.start()
                 self._conns.append(parent)
                 self._procs.append(proc)
@@ -115,9 +116,7 @@ class MultiprocessRenderer:
             raise RuntimeError(f"render worker failed:\n{payload}")
         return payload
 
-    def render(self, states: SimStates) -> np.ndarray:
-        """Frames of all states as uint8 [N, H, W, 3] (a fresh array, not a view of shared memory)."""
-        states = check_states(self.model, SimStates(*(np.asarray(x) for x in states)))
+    def _render_flat(self, states: SimStates) -> np.ndarray:
         out = np.empty((states.batch, self.height, self.width, 3), np.uint8)
         for start in range(0, states.batch, self.capacity):
             stop = min(start + self.capacity, states.batch)
@@ -126,9 +125,8 @@ class MultiprocessRenderer:
 
     def _render_chunk(self, states: SimStates, out: np.ndarray) -> None:
         n = states.batch
-        packed = _split(self.model, self._packed[:n])
-        for field in _FIELDS:
-            getattr(packed, field)[...] = getattr(states, field)
+        for view, values in zip(_views(self._packed[:n], self._shapes), states):
+            view[...] = values
         bounds = np.linspace(0, n, self.num_workers + 1).astype(int)
         busy = []
         for conn, lo, hi in zip(self._conns, bounds[:-1], bounds[1:]):
@@ -157,12 +155,6 @@ class MultiprocessRenderer:
                 shm.close()
                 shm.unlink()
             self._shm_in = self._shm_out = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     def __del__(self):
         try:

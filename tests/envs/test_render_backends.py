@@ -1,0 +1,146 @@
+"""Render backends against the reference `mujoco.Renderer` and against MetaWorld's own frames.
+
+States come from MetaWorld's drawer env itself (reset + random actions), so these tests do not depend on
+the MJX env. Frames are small (48x48) because OSMesa renders MetaWorld's meshes slowly on the 2-core CPU.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+
+import metaworld
+import mujoco
+import numpy as np
+import pytest
+
+from robocot_jax.envs.render_backends import RenderOptions, SimStates, make_renderer
+from robocot_jax.envs.render_backends.fidelity import mean_abs_diff
+
+SIZE = (48, 48)
+HAS_WARP = importlib.util.find_spec("warp") is not None
+
+
+def _metaworld_env(**kwargs):
+    env = metaworld.env_dict.ALL_V3_ENVIRONMENTS["drawer-open-v3"](**kwargs)
+    env._partially_observable, env._freeze_rand_vec, env._set_task_called = False, False, True
+    return env
+
+
+MOVED = {"moved_bodies": ("drawer",), "moved_sites": ("goal",)}  # what MetaWorld's drawer reset places
+
+
+def _snapshot(env) -> tuple[np.ndarray, ...]:
+    m, d = env.model, env.data
+    return (d.qpos.copy(), d.qvel.copy(), d.mocap_pos.copy(), d.mocap_quat.copy(),
+            m.body("drawer").pos[None].copy(), m.site("goal").pos[None].copy())
+
+
+@pytest.fixture(scope="session")
+def drawer():
+    """(visual model, 4 distinct states): two resets (the drawer moves between them), random-action steps."""
+    env = _metaworld_env()
+    model = copy.deepcopy(env.model)  # MetaWorld writes body positions into its own model at reset
+    rng = np.random.default_rng(0)
+    rows = []
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        rows.append(_snapshot(env))
+        for _ in range(5):
+            env.step(rng.uniform(-1, 1, 4))
+        rows.append(_snapshot(env))
+    return model, SimStates(*(np.stack(col) for col in zip(*rows)))
+
+
+@pytest.fixture(scope="session")
+def reference_frames(drawer):
+    model, states = drawer
+    with make_renderer("renderer", model, "corner2", SIZE, **MOVED) as renderer:
+        return renderer.render(states)
+
+
+def test_reference_renderer_equals_metaworld_render():
+    """Same state, same camera: our reference frame is MetaWorld's `env.render()` frame (orientation too)."""
+    env = _metaworld_env(render_mode="rgb_array", camera_name="corner2", width=SIZE[1], height=SIZE[0])
+    env.reset(seed=1)
+    mujoco.mj_forward(env.model, env.data)  # MetaWorld's reset leaves poses ~7 mm stale; render a settled state
+    expected = env.render()
+    states = SimStates(*(x[None] for x in _snapshot(env)))
+    with make_renderer("renderer", env.model, "corner2", SIZE, **MOVED) as renderer:
+        frame = renderer.render(states)[0]
+    env.close()
+    assert frame.shape == expected.shape and frame.dtype == np.uint8
+    assert mean_abs_diff(frame, expected) == 0.0, mean_abs_diff(frame, expected)
+    assert mean_abs_diff(frame[::-1], expected) > 5.0  # the check can see a flip
+
+
+def test_states_render_differently(reference_frames):
+    """Distinct states give distinct frames, so the identity checks below also check ordering."""
+    for i in range(1, len(reference_frames)):
+        assert mean_abs_diff(reference_frames[0], reference_frames[i]) > 0.1
+
+
+def test_multiprocess_frames_identical_to_reference(drawer, reference_frames):
+    """2 worker processes, capacity 3 (so a batch of 4 goes in two chunks): bit-identical frames, in order."""
+    model, states = drawer
+    with make_renderer("multiprocess", model, "corner2", SIZE, RenderOptions(workers=2), capacity=3,
+                       **MOVED) as renderer:
+        assert renderer.num_workers == 2
+        frames = renderer.render(states)
+        reversed_frames = renderer.render(SimStates(*(x[::-1] for x in states)))
+    np.testing.assert_array_equal(frames, reference_frames)
+    np.testing.assert_array_equal(reversed_frames, reference_frames[::-1])
+
+
+def test_shadow_and_reflection_flags_are_applied(drawer, reference_frames):
+    """Turning MjvScene shadows/reflections off changes the frames (the fidelity knob is live)."""
+    model, states = drawer
+    options = RenderOptions(shadows=False, reflections=False)
+    with make_renderer("renderer", model, "corner2", SIZE, options, **MOVED) as renderer:
+        plain = renderer.render(SimStates(*(x[:1] for x in states)))
+    assert mean_abs_diff(plain[0], reference_frames[0]) > 0.05
+
+
+def test_bad_inputs_raise_clear_errors(drawer):
+    model, states = drawer
+    with pytest.raises(ValueError, match="render backend 'opengl'.*renderer"):
+        make_renderer("opengl", model)
+    with pytest.raises(ValueError, match="camera 'side'.*corner2"):
+        make_renderer("renderer", model, "side", SIZE)
+    with pytest.raises(ValueError, match="offscreen buffer"):
+        make_renderer("renderer", model, "corner2", (4096, 84))
+    with pytest.raises(ValueError, match="workers"):
+        RenderOptions(workers=-1)
+    with make_renderer("renderer", model, "corner2", SIZE, **MOVED) as renderer:
+        with pytest.raises(ValueError, match="SimStates.qpos"):
+            renderer.render(states._replace(qpos=states.qpos[:, :3]))
+        with pytest.raises(ValueError, match="SimStates.mocap_quat"):
+            renderer.render(states._replace(mocap_quat=states.mocap_quat[:, :, :3]))
+        with pytest.raises(ValueError, match="sim_state lacks.*body_pos"):
+            renderer.render({"qpos": states.qpos})
+        lead = renderer.render(SimStates(*(x[:2].reshape((1, 2) + x.shape[1:]) for x in states)))
+        assert lead.shape == (1, 2) + SIZE + (3,)  # [N, T] leading axes, as env.sim_state gives for trajectories
+    with pytest.raises(ValueError, match="not in the model"):
+        make_renderer("renderer", model, "corner2", SIZE, moved_bodies=("no_such_body",))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not HAS_WARP, reason="warp-lang not installed (extra `warp`)")
+def test_warp_frames_show_the_same_scene(drawer, reference_frames):
+    """MJX-Warp's ray tracer (warp's CPU device here, CUDA on GPU hosts) against mujoco.Renderer.
+
+    Its frames light the scene differently (and lack textures with warp < 1.12), so they are not equal; the
+    test checks orientation and that each warp frame is nearer the reference frame of its own state than of another reset's.
+    """
+    model, states = drawer
+    with make_renderer("warp", model, "corner2", SIZE, capacity=len(reference_frames), **MOVED) as renderer:
+        frames = renderer.render(states)
+    assert frames.shape == reference_frames.shape and frames.dtype == np.uint8
+    assert len(np.unique(frames[0].reshape(-1, 3), axis=0)) > 10
+    same = [mean_abs_diff(frames[i], reference_frames[i]) for i in range(len(frames))]
+    flipped = [mean_abs_diff(frames[i][::-1], reference_frames[i]) for i in range(len(frames))]
+    print("warp vs renderer MAD per state", np.round(same, 1), "flipped", np.round(flipped, 1))
+    assert np.mean(same) < np.mean(flipped)
+    # states 0 and 2 come from different resets (the drawer is elsewhere): each frame is nearer its own state
+    assert mean_abs_diff(frames[0], reference_frames[0]) < mean_abs_diff(frames[0], reference_frames[2])
+    assert mean_abs_diff(frames[2], reference_frames[2]) < mean_abs_diff(frames[2], reference_frames[0])

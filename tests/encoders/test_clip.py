@@ -24,7 +24,7 @@ def rel_err(a, b) -> float:
 
 @pytest.fixture(scope="module")
 def tiny_params():
-    return make_encoder(TINY).init(jax.random.PRNGKey(0))
+    return jax.jit(make_encoder(TINY).init)(jax.random.PRNGKey(0))
 
 
 def test_state_dict_roundtrip_and_config_inference(tiny_params):
@@ -113,7 +113,7 @@ def test_torch_parity_vit_b32(tmp_path):
 
 def test_bf16_close_to_fp32(tiny_params):
     frames = jnp.asarray(np.random.default_rng(1).integers(0, 256, (2, 1, 96, 96, 3), dtype=np.uint8))
-    fp32 = make_encoder(TINY, dtype="fp32").encode_video(tiny_params, frames)
-    bf16 = make_encoder(TINY, dtype="bf16").encode_video(tiny_params, frames)
+    fp32 = jax.jit(make_encoder(TINY, dtype="fp32").encode_video)(tiny_params, frames)
+    bf16 = jax.jit(make_encoder(TINY, dtype="bf16").encode_video)(tiny_params, frames)
     assert fp32.shape == bf16.shape == (2, 32) and bf16.dtype == jnp.float32
     assert rel_err(bf16, fp32) < 5e-2

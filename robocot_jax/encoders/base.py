@@ -6,7 +6,9 @@ An `Encoder` bundles pure functions over a params pytree:
   inside and is documented per encoder.
 - `encode_text(params, tokens)`: int32 `[P, L]` -> float32 `[P, D]`.
 - `tokenize(texts)`: list of strings -> int32 numpy `[P, L]` (host side, done once per run).
-- `num_frames`: the clip length T the video tower expects (image encoders: 1, videos scored per frame).
+- `num_frames`: the clip length T the video tower expects.  Image encoders (CLIP) have 1: `encode_video`
+  takes `[B, 1, H, W, 3]`, and the reward decides how a video maps to frames (per-frame rewards, or a
+  window's last frame / mean of resampled frame embeddings: `RewardConfig.image_pooling`).
 - `similarity`: "dot" (raw dot product, S3D/VideoCLIP) or "cosine" (normalised, CLIP-style).
 Both encode functions are jit-compatible and vmap-compatible.  `dtype` selects bf16 or fp32 compute.
 """

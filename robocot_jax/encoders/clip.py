@@ -3,9 +3,9 @@
 Params mirror the OpenAI state dict one to one: the same names (`visual.conv1.weight` is
 `params["visual"]["conv1"]["weight"]`, `resblocks.N` is `resblocks_N`) and the same torch shapes (Linear
 weights stay `(out, in)`), so loading is a rename plus a shape check (`clip_weights.py`).  Architecture as
-in OpenAI's `model.py`: pre-LN residual blocks, QuickGELU, LayerNorm eps 1e-5, class token + learned
-positions, `ln_post(x[:, 0]) @ proj`; text with a causal mask, features taken at the EOT token (the
-largest token id), `ln_final` then `@ text_projection`.
+in OpenAI's `model.py`: pre-LN residual blocks, QuickGELU (exact GELU with `activation="gelu"`), LayerNorm
+eps 1e-5, class token + learned positions, `ln_post(x[:, 0]) @ proj`; text with a causal mask, features
+taken at the EOT token (the largest token id), `ln_final` then `@ text_projection`.
 
 Video semantics (`num_frames = 1`): the image tower sees one frame; `encode_video` takes `[B, 1, H, W, 3]`.
 Rewards map a video to frames themselves (the window's last frame, or the mean embedding of frames
@@ -26,6 +26,10 @@ from robocot_jax.encoders.base import Encoder, check_frames
 from robocot_jax.encoders.preprocess import CLIP_MEAN, CLIP_STD, compute_dtype, preprocess_frames
 
 LN_EPS = 1e-5
+ACTIVATIONS = {
+    "quick_gelu": lambda h: h * jax.nn.sigmoid(1.702 * h),
+    "gelu": lambda h: jax.nn.gelu(h, approximate=False),  # torch.nn.GELU()
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,8 +47,11 @@ class ClipConfig:
     transformer_width: int = 512
     transformer_heads: int = 8
     transformer_layers: int = 12
+    activation: str = "quick_gelu"  # OpenAI weights; OpenCLIP's non-OpenAI ViT-B-32 weights (e.g. laion2b) use "gelu"
 
     def __post_init__(self) -> None:
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"ClipConfig.activation must be one of {sorted(ACTIVATIONS)}; got {self.activation!r}")
         for name, width, heads in (("vision", self.vision_width, self.vision_heads),
                                    ("transformer", self.transformer_width, self.transformer_heads)):
             if heads < 1 or width % heads:
@@ -109,32 +116,34 @@ class MultiheadAttention(nn.Module):
 
 
 class Mlp(nn.Module):
+    activation: str
     dtype: Any = jnp.float32
 
     @nn.compact
     def __call__(self, x):
-        h = TorchLinear(4 * x.shape[-1], self.dtype, name="c_fc")(x)
-        h = h * jax.nn.sigmoid(1.702 * h)  # QuickGELU
+        h = ACTIVATIONS[self.activation](TorchLinear(4 * x.shape[-1], self.dtype, name="c_fc")(x))
         return TorchLinear(x.shape[-1], self.dtype, name="c_proj")(h)
 
 
 class ResidualAttentionBlock(nn.Module):
     heads: int
+    activation: str
     dtype: Any = jnp.float32
 
     @nn.compact
     def __call__(self, x, mask=None):
         x = x + MultiheadAttention(self.heads, self.dtype, name="attn")(TorchLayerNorm(self.dtype, name="ln_1")(x), mask)
-        return x + Mlp(self.dtype, name="mlp")(TorchLayerNorm(self.dtype, name="ln_2")(x))
+        return x + Mlp(self.activation, self.dtype, name="mlp")(TorchLayerNorm(self.dtype, name="ln_2")(x))
 
 
 class Transformer(nn.Module):
     layers: int
     heads: int
+    activation: str
     dtype: Any = jnp.float32
 
     def setup(self):
-        self.resblocks = [ResidualAttentionBlock(self.heads, self.dtype) for _ in range(self.layers)]
+        self.resblocks = [ResidualAttentionBlock(self.heads, self.activation, self.dtype) for _ in range(self.layers)]
 
     def __call__(self, x, mask=None):
         for block in self.resblocks:
@@ -160,7 +169,7 @@ class VisionTransformer(nn.Module):
         pos = self.param("positional_embedding", _init(c.vision_width**-0.5), (grid * grid + 1, c.vision_width))
         x = jnp.concatenate([jnp.broadcast_to(cls.astype(self.dtype), (batch, 1, c.vision_width)), x], axis=1)
         x = TorchLayerNorm(self.dtype, name="ln_pre")(x + pos.astype(self.dtype))
-        x = Transformer(c.vision_layers, c.vision_heads, self.dtype, name="transformer")(x)
+        x = Transformer(c.vision_layers, c.vision_heads, c.activation, self.dtype, name="transformer")(x)
         x = TorchLayerNorm(self.dtype, name="ln_post")(x[:, 0])
         proj = self.param("proj", _init(c.vision_width**-0.5), (c.vision_width, c.embed_dim))
         return x @ proj.astype(self.dtype)
@@ -198,7 +207,7 @@ class CLIP(nn.Module):
         self.visual = VisionTransformer(c, self.dtype)
         self.token_embedding = TorchEmbedding(c.vocab_size, c.transformer_width, self.dtype)
         self.positional_embedding = self.param("positional_embedding", _init(0.01), (c.context_length, c.transformer_width))
-        self.transformer = Transformer(c.transformer_layers, c.transformer_heads, self.dtype)
+        self.transformer = Transformer(c.transformer_layers, c.transformer_heads, c.activation, self.dtype)
         self.ln_final = TorchLayerNorm(self.dtype)
         self.text_projection = self.param("text_projection", _init(c.transformer_width**-0.5),
                                           (c.transformer_width, c.embed_dim))
@@ -257,9 +266,15 @@ def make_encoder(
                    num_frames=1, embed_dim=cfg.embed_dim, similarity="cosine", min_size=32)
 
 
-def load_encoder(checkpoint_dir: str, *, dtype: str = "fp32", config: ClipConfig | None = None):
-    """(Encoder, params) from a folder with CLIP safetensors weights and the BPE merges file."""
+def load_encoder(checkpoint_dir: str, *, dtype: str = "fp32", config: ClipConfig | None = None,
+                 activation: str = "quick_gelu"):
+    """(Encoder, params) from a folder with CLIP safetensors weights and the BPE merges file.
+
+    Sizes are read from the weights unless `config` is given; `activation` cannot be read from weights:
+    "quick_gelu" for OpenAI's, "gelu" for OpenCLIP models trained without QuickGELU.
+    """
     from robocot_jax.encoders.clip_weights import load_clip_folder
 
     params, cfg, merges = load_clip_folder(checkpoint_dir, config)
+    cfg = config or dataclasses.replace(cfg, activation=activation)
     return make_encoder(cfg, merges_path=merges, dtype=dtype), params

@@ -117,3 +117,15 @@ def test_bf16_close_to_fp32(tiny_params):
     bf16 = jax.jit(make_encoder(TINY, dtype="bf16").encode_video)(tiny_params, frames)
     assert fp32.shape == bf16.shape == (2, 32) and bf16.dtype == jnp.float32
     assert rel_err(bf16, fp32) < 5e-2
+
+
+def test_gelu_activation_option(tiny_params):
+    """OpenCLIP's non-OpenAI weights use exact GELU: same params, different outputs; bad names are refused."""
+    import dataclasses
+
+    tokens = jnp.asarray(np.array([[598, 5, 7, 599] + [0] * 12]), jnp.int32)
+    quick = jax.jit(make_encoder(TINY).encode_text)(tiny_params, tokens)
+    gelu = jax.jit(make_encoder(dataclasses.replace(TINY, activation="gelu")).encode_text)(tiny_params, tokens)
+    assert quick.shape == gelu.shape and float(jnp.abs(quick - gelu).max()) > 1e-4
+    with pytest.raises(ValueError, match="activation must be one of"):
+        ClipConfig(activation="relu")

@@ -1,10 +1,11 @@
 """Reward throughput: `python -m robocot_jax.bench reward --encoder s3d|clip|default [--batch N ...]`.
 
-What is timed: one jitted call that encodes N windows (uint8 `[N, F, H, W, 3]` already on the device, F =
+What is timed (default): one jitted call that encodes N windows (uint8 `[N, F, H, W, 3]` already on the device, F =
 the encoder's `num_frames`: 1 for CLIP, whose window is its last frame) and scores each with RoboCoT's eq. 3
 against P positive and Q failure prompt embeddings -> `[N]` rewards.  Text embeddings are computed once per
 run in real use, so random ones stand in here (the tokenizer needs no weights).  Weights are random (the
-speed does not depend on their values).  Reported per batch size: windows/s, frames/s (F frames a window),
+speed does not depend on their values).  With `--episode-steps T` the whole `compute_rewards` path (RoboCoT, W = 30, S = 16) is timed instead on
+`--batch` episodes of T steps (window gathering and resampling included).  Reported per batch size: windows/s, frames/s (F frames a window),
 the median call time, compile time (lower + compile), FLOPs per window from XLA's cost analysis, and the
 arithmetic bound: the device's matmul rate (a big matmul measured in the same run, same dtype) divided by
 FLOPs per window, i.e. the windows/s the encoder would reach if every FLOP ran at matmul speed.
@@ -36,6 +37,9 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--negatives", type=int, default=2)
     parser.add_argument("--iters", type=int, default=10, help="timed calls per batch size (median reported)")
     parser.add_argument("--matmul", type=int, default=None, help="matmul size for the rate (8192 GPU, 1024 CPU)")
+    parser.add_argument("--episode-steps", type=int, default=0,
+                        help="time the whole reward fn (robocot, W=30, S=16) on --batch episodes of this many steps "
+                             "instead of bare windows; windows/s then counts ceil(T/16) windows an episode")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
@@ -69,6 +73,21 @@ def window_reward_fn(encoder):
         return formulas.robocot_nce(pos, neg, 1.0)
 
     return jax.jit(fn)
+
+
+def episode_reward_fn(encoder, positives, negatives):
+    """(params, prompts, frames [N, T, H, W, 3]) -> robocot rewards [N, T]: the full `compute_rewards` path."""
+    from robocot_jax.rewards import RewardConfig, compute_rewards
+    from robocot_jax.rewards.prompts import PromptEmbeddings
+
+    cfg = RewardConfig()
+    prompts = PromptEmbeddings(positives[:1], positives, negatives, positives[:0])
+
+    def fn(params, prompts, frames):
+        n, t = frames.shape[:2]
+        return compute_rewards(cfg, encoder, params, prompts, frames, jnp.zeros((n, t)), jnp.ones((n, t), bool))
+
+    return jax.jit(fn), prompts, cfg
 
 
 def flops_of(compiled) -> float:
@@ -113,25 +132,33 @@ def run(args: argparse.Namespace) -> int:
         print(f"bench reward: encoder {args.encoder!r} is not available: {err}")
         return 2
     size = args.size or NATIVE_SIZE[args.encoder]
-    fn = window_reward_fn(encoder)
     key = jax.random.PRNGKey(3)
     positives = jax.random.normal(key, (args.positives, encoder.embed_dim))
     negatives = jax.random.normal(jax.random.fold_in(key, 1), (args.negatives, encoder.embed_dim))
+    if args.episode_steps:
+        fn, prompts, cfg = episode_reward_fn(encoder, positives, negatives)
+        text_args, frames_per_item = (prompts,), args.episode_steps
+        windows_per_item = -(-args.episode_steps // cfg.stride)
+    else:
+        fn, text_args = window_reward_fn(encoder), (positives, negatives)
+        frames_per_item, windows_per_item = encoder.num_frames, 1
     dtype = jnp.bfloat16 if args.dtype == "bf16" else jnp.float32
     rate = matmul_rate(args.matmul or (8192 if on_gpu else 1024), dtype)
     device = jax.devices()[0]
     rows = []
     for batch in batches:
-        clips = jax.random.randint(jax.random.fold_in(key, batch), (batch, encoder.num_frames, size, size, 3),
+        clips = jax.random.randint(jax.random.fold_in(key, batch), (batch, frames_per_item, size, size, 3),
                                    0, 256, jnp.int32).astype(jnp.uint8)
         start = time.perf_counter()
-        compiled = fn.lower(params, positives, negatives, clips).compile()
+        compiled = fn.lower(params, *text_args, clips).compile()
         compile_s = time.perf_counter() - start
-        seconds = median_seconds(lambda: compiled(params, positives, negatives, clips), args.iters)
-        flops = flops_of(compiled) / batch
+        seconds = median_seconds(lambda: compiled(params, *text_args, clips), args.iters)
+        windows_total = batch * windows_per_item
+        flops = flops_of(compiled) / windows_total
         rows.append({
             "encoder": args.encoder, "dtype": args.dtype, "batch": batch, "frames_per_window": encoder.num_frames,
-            "size": size, "windows_per_s": batch / seconds, "frames_per_s": batch * encoder.num_frames / seconds,
+            "episode_steps": args.episode_steps, "size": size, "windows_per_s": windows_total / seconds,
+            "frames_per_s": windows_total * encoder.num_frames / seconds,
             "ms_per_call": 1e3 * seconds, "compile_s": compile_s, "gflop_per_window": flops / 1e9,
             "bound_windows_per_s": rate / flops if flops > 0 else float("nan"),
         })

@@ -18,6 +18,14 @@ def test_reward_bench_default_json(capsys):
     assert row["gflop_per_window"] > 0 and row["bound_windows_per_s"] > 0 and report["matmul_tflops"] > 0
 
 
+def test_reward_bench_episode_mode(capsys):
+    code = main(["reward", "--encoder", "default", "--batch", "1", "--iters", "1", "--dtype", "fp32",
+                 "--num-frames", "4", "--size", "32", "--matmul", "128", "--episode-steps", "40", "--json"])
+    assert code == 0
+    (row,) = json.loads(capsys.readouterr().out)["rows"]
+    assert row["episode_steps"] == 40 and row["windows_per_s"] > 0  # ceil(40 / 16) = 3 windows an episode
+
+
 def test_reward_bench_missing_encoder_says_so(capsys, monkeypatch):
     from robocot_jax import encoders
 

@@ -144,3 +144,35 @@ def test_warp_frames_show_the_same_scene(drawer, reference_frames):
     # states 0 and 2 come from different resets (the drawer is elsewhere): each frame is nearer its own state
     assert mean_abs_diff(frames[0], reference_frames[0]) < mean_abs_diff(frames[0], reference_frames[2])
     assert mean_abs_diff(frames[2], reference_frames[2]) < mean_abs_diff(frames[2], reference_frames[0])
+
+
+def _has_cuda() -> bool:
+    if not HAS_WARP:
+        return False
+    from robocot_jax.envs.render_backends.warp import has_cuda
+
+    return has_cuda()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _has_cuda(), reason="MJX's warp path needs a CUDA GPU and warp-lang")
+def test_warp_mjx_path_matches_mujoco_warp_path_and_fuses_into_jit(drawer):
+    """On a GPU: the jit-fusable MJX path renders what mujoco_warp renders directly, inside a larger jit."""
+    import jax
+    import jax.numpy as jnp
+
+    model, states = drawer
+    kwargs = dict(capacity=states.batch, **MOVED)
+    with make_renderer("warp", model, "corner2", SIZE, path="mjx", **kwargs) as fused, \
+            make_renderer("warp", model, "corner2", SIZE, path="mujoco_warp", **kwargs) as direct:
+        frames_direct = direct.render(states)
+        frames_fused = fused.render(states)
+
+        @jax.jit
+        def rollout_piece(s):  # e.g. a policy step's state change followed by the frame it sees
+            s = s._replace(qpos=s.qpos + 0.0)
+            return fused.jax_render(s).astype(jnp.float32).mean(axis=(1, 2, 3))
+
+        means = np.asarray(rollout_piece(SimStates(*(jnp.asarray(x, jnp.float32) for x in states))))
+    assert mean_abs_diff(frames_fused, frames_direct) < 1.0
+    np.testing.assert_allclose(means, frames_fused.astype(np.float32).mean(axis=(1, 2, 3)), atol=1e-3)

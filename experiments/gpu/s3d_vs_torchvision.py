@@ -5,7 +5,7 @@
     python experiments/gpu/s3d_vs_torchvision.py --quick      # CPU smoke run: 8 x 64^2, batches 1 2
 
 Ours: `encode_video` (uint8 [B, T, H, W, 3] in, preprocessing included, BN folded) in fp32 and bf16
-compute.  torchvision: `torchvision.models.video.s3d(weights=None)`, eval, inference_mode, channels_last_3d,
+compute, with and without `merge_pointwise` (`--merge`).  torchvision: `torchvision.models.video.s3d(weights=None)`, eval, inference_mode, channels_last_3d,
 cudnn.benchmark, input already float [B, 3, T, H, W] on the device (its conversion is not timed: this favours
 torch), fp32 (cuDNN's default TF32 convs, as JAX's default precision) and bf16 autocast; `--torch-compile`
 adds torch.compile rows.  The two nets are not the same architecture (torchvision's S3D has no gating and
@@ -37,15 +37,15 @@ def _median_seconds(call, iters: int) -> float:
     return statistics.median(times)
 
 
-def time_ours(frames: int, size: int, batches: list[int], iters: int) -> list[dict]:
+def time_ours(frames: int, size: int, batches: list[int], iters: int, merges: list[bool]) -> list[dict]:
     import jax
     import jax.numpy as jnp
 
     from robocot_jax.encoders.s3d import S3DConfig, make_encoder
 
     rows = []
-    for dtype in ("fp32", "bf16"):
-        encoder = make_encoder(S3DConfig(num_frames=frames, image_size=size, dtype=dtype))
+    for dtype, merge in [(d, m) for d in ("fp32", "bf16") for m in merges]:
+        encoder = make_encoder(S3DConfig(num_frames=frames, image_size=size, dtype=dtype, merge_pointwise=merge))
         params = jax.jit(encoder.init)(jax.random.PRNGKey(0))
         for batch in batches:
             video = jax.random.randint(jax.random.PRNGKey(batch), (batch, frames, size, size, 3), 0, 256).astype(jnp.uint8)
@@ -57,7 +57,7 @@ def time_ours(frames: int, size: int, batches: list[int], iters: int) -> list[di
             flops = float((cost or {}).get("flops", float("nan")))
             compiled(params, video).block_until_ready()  # warm-up
             seconds = _median_seconds(lambda: compiled(params, video).block_until_ready(), iters)
-            rows.append({"impl": "flax_s3dg", "dtype": dtype, "batch": batch, "clips_per_s": batch / seconds,
+            rows.append({"impl": "flax_s3dg", "dtype": dtype, "merge_pointwise": merge, "batch": batch, "clips_per_s": batch / seconds,
                          "ms_per_call": 1e3 * seconds, "compile_s": compile_s, "gflops_per_clip": flops / batch / 1e9,
                          "tflops_per_s": flops / seconds / 1e12})
             print(json.dumps(rows[-1]), file=sys.stderr)
@@ -103,7 +103,7 @@ def time_torchvision(frames: int, size: int, batches: list[int], iters: int, use
 
 
 def speedups(rows: list[dict]) -> list[dict]:
-    """Ours / best torchvision variant, per (dtype, batch), and best-of-ours / best-of-torchvision per batch."""
+    """Best of ours / best torchvision variant, per (dtype, batch) and overall per batch."""
     best: dict[tuple[str, str, int], float] = {}
     for row in rows:
         if "clips_per_s" in row:
@@ -130,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--iters", type=int, default=20)
     parser.add_argument("--torch-compile", action="store_true", help="also time torch.compile'd torchvision")
     parser.add_argument("--skip-torch", action="store_true")
+    parser.add_argument("--merge", choices=("both", "on", "off"), default="both",
+                        help="our S3DConfig.merge_pointwise variants to time (three 1x1x1 convs as one matmul)")
     parser.add_argument("--quick", action="store_true", help="CPU smoke run: 8 frames of 64^2, batches 1 2, 2 iters")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -141,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     from robocot_jax.utils.jax_setup import enable_compilation_cache
 
     enable_compilation_cache()
-    rows = time_ours(args.frames, args.size, args.batches, args.iters)
+    merges = {"both": [False, True], "on": [True], "off": [False]}[args.merge]
+    rows = time_ours(args.frames, args.size, args.batches, args.iters, merges)
     if not args.skip_torch:
         rows += time_torchvision(args.frames, args.size, args.batches, args.iters, args.torch_compile)
     result = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "python": platform.python_version(),

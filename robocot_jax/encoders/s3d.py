@@ -45,6 +45,7 @@ class S3DConfig:
     text_hidden: int = 2048
     max_words: int = 16
     dtype: str = "fp32"  # compute dtype: fp32 | bf16 (params stay fp32)
+    merge_pointwise: bool = False  # run each block's three input 1x1x1 convs as one matmul (same params)
 
     def __post_init__(self) -> None:
         compute_dtype(self.dtype)  # raises naming the allowed values
@@ -57,7 +58,8 @@ class S3DConfig:
                 raise ValueError(f"S3DConfig.{name}={getattr(self, name)}; must be >= 1")
 
     def model(self, *, fused: bool = True) -> S3DG:
-        return S3DG(self.embed_dim, self.vocab_size, self.word_dim, self.text_hidden, fused, compute_dtype(self.dtype))
+        merge = self.merge_pointwise and fused
+        return S3DG(self.embed_dim, self.vocab_size, self.word_dim, self.text_hidden, fused, merge, compute_dtype(self.dtype))
 
 
 class S3DTokenizer:
@@ -173,9 +175,10 @@ def make_encoder(config: S3DConfig | None = None, *, vocab: Sequence[str] = (), 
 def load_s3d(directory: str | Path, **overrides: Any) -> tuple[Encoder, Params]:
     """(Encoder, params) from a folder written by `python -m robocot_jax.encoders.convert s3d`.
 
-    `overrides` may replace the fields that do not change the weights: num_frames, image_size, dtype.
+    `overrides` may replace the fields that do not change the weights: num_frames, image_size, dtype,
+    merge_pointwise.
     """
-    allowed = {"num_frames", "image_size", "dtype"}
+    allowed = {"num_frames", "image_size", "dtype", "merge_pointwise"}
     if set(overrides) - allowed:
         raise ValueError(f"load_s3d: cannot override {sorted(set(overrides) - allowed)}; allowed: {sorted(allowed)}")
     variables, config_dict, folder = load_checkpoint(directory, encoder="s3d")

@@ -17,6 +17,7 @@ from typing import Any, Sequence
 
 import flax.linen as nn
 import jax.numpy as jnp
+import numpy as np
 
 BN_EPSILON = 1e-5
 # Inception channels (branch 0, branch 1 reduce/out, branch 2 reduce/out, branch 3 out), from the paper.
@@ -91,22 +92,59 @@ def max_pool_tf_same(x: jnp.ndarray, window: tuple[int, int, int], strides: tupl
     return nn.max_pool(x, window, strides=strides, padding=ceil_pads)  # pads beyond the input with -inf
 
 
+class _PointwiseWeights(nn.Module):
+    """Declares a fused 1x1x1 STConv3D's params under its names (<unit>/conv1/{kernel, bias}), as nn.Conv would."""
+
+    features: int
+
+    @nn.compact
+    def __call__(self, in_features: int) -> tuple[jnp.ndarray, jnp.ndarray]:
+        return _ConvWeights(self.features, name="conv1")(in_features)
+
+
+class _ConvWeights(nn.Module):
+    features: int
+
+    @nn.compact
+    def __call__(self, in_features: int) -> tuple[jnp.ndarray, jnp.ndarray]:
+        kernel = self.param("kernel", nn.initializers.lecun_normal(), (1, 1, 1, in_features, self.features))
+        return kernel, self.param("bias", nn.initializers.zeros_init(), (self.features,))
+
+
 class InceptionBlock(nn.Module):
-    """Four gated branches: 1x1x1; 1x1x1 -> sep 3x3x3; 1x1x1 -> sep 3x3x3; 3x3x3 max pool -> 1x1x1."""
+    """Four gated branches: 1x1x1; 1x1x1 -> sep 3x3x3; 1x1x1 -> sep 3x3x3; 3x3x3 max pool -> 1x1x1.
+
+    `merge_pointwise` (fused only): the three 1x1x1 convs that read the block input run as one matmul
+    (kernels concatenated at call time; same params, same names), reading the input once instead of 3 times.
+    """
 
     channels: tuple[int, int, int, int, int, int]
     fused: bool = True
+    merge_pointwise: bool = False
     dtype: Any = jnp.float32
+
+    def _merged_pointwise(self, x: jnp.ndarray, channels: list[tuple[str, int]]) -> list[jnp.ndarray]:
+        weights = [_PointwiseWeights(c, name=name)(x.shape[-1]) for name, c in channels]
+        kernel = jnp.concatenate([k.reshape(x.shape[-1], -1) for k, _ in weights], axis=-1).astype(self.dtype)
+        bias = jnp.concatenate([b for _, b in weights]).astype(self.dtype)
+        y = nn.relu(jnp.einsum("bthwc,cd->bthwd", x.astype(self.dtype), kernel) + bias)
+        return jnp.split(y, np.cumsum([c for _, c in channels])[:-1].tolist(), axis=-1)
 
     @nn.compact
     def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
         c0, c1a, c1b, c2a, c2b, c3b = self.channels
         conv = functools.partial(STConv3D, fused=self.fused, dtype=self.dtype)
         point, sep = (1, 1, 1), dict(kernel_size=(3, 3, 3), padding=1, separable=True)
+        if self.merge_pointwise:
+            if not self.fused:
+                raise ValueError("InceptionBlock.merge_pointwise needs fused=True (BatchNorm folded into the convs)")
+            b0, b1, b2 = self._merged_pointwise(x, [("conv_b0", c0), ("conv_b1_a", c1a), ("conv_b2_a", c2a)])
+        else:
+            b0, b1, b2 = (conv(c, point, name=n)(x) for n, c in (("conv_b0", c0), ("conv_b1_a", c1a), ("conv_b2_a", c2a)))
         branches = [
-            conv(c0, point, name="conv_b0")(x),
-            conv(c1b, name="conv_b1_b", **sep)(conv(c1a, point, name="conv_b1_a")(x)),
-            conv(c2b, name="conv_b2_b", **sep)(conv(c2a, point, name="conv_b2_a")(x)),
+            b0,
+            conv(c1b, name="conv_b1_b", **sep)(b1),
+            conv(c2b, name="conv_b2_b", **sep)(b2),
             conv(c3b, point, name="conv_b3_b")(nn.max_pool(x, (3, 3, 3), padding=[(1, 1)] * 3)),
         ]
         gated = [SelfGating(self.dtype, name=f"gating_b{i}")(b) for i, b in enumerate(branches)]
@@ -145,11 +183,12 @@ class S3DG(nn.Module):
     word_dim: int = 300
     text_hidden: int = 2048
     fused: bool = True
+    merge_pointwise: bool = False
     dtype: Any = jnp.float32
 
     def setup(self) -> None:
         conv = functools.partial(STConv3D, fused=self.fused, dtype=self.dtype)
-        block = functools.partial(InceptionBlock, fused=self.fused, dtype=self.dtype)
+        block = functools.partial(InceptionBlock, fused=self.fused, merge_pointwise=self.merge_pointwise, dtype=self.dtype)
         # torch pads (1, 2, 2) both sides and drops the first output in T, H, W: the same as (0,1), (1,2), (1,2).
         self.conv1 = conv(64, (2, 4, 4), padding=((0, 1), (1, 2), (1, 2)))
         self.conv_2b = conv(64, (1, 1, 1))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 
@@ -16,7 +17,7 @@ from robocot_jax.encoders.convert import main as convert_main
 from robocot_jax.encoders.convert import state_dict_to_variables
 from robocot_jax.encoders.preprocess import preprocess_frames
 from robocot_jax.encoders.s3d import S3DConfig, S3DTokenizer, fold_batchnorm, make_encoder, random_variables, unfused_shapes
-from robocot_jax.encoders.s3d_model import max_pool_tf_same, space_to_depth
+from robocot_jax.encoders.s3d_model import S3DG, max_pool_tf_same, space_to_depth
 from s3d_torch_zip_writer import to_torch_state_dict, write_torch_zip
 
 TINY = S3DConfig(num_frames=8, image_size=32, vocab_size=40)
@@ -117,6 +118,17 @@ def test_folded_batchnorm_equals_running_stats_batchnorm(unfused, frames, fp32_e
     video = preprocess_frames(frames, size=TINY.image_size, mean=(0.0,) * 3, std=(1.0,) * 3)
     ref = np.asarray(jax.jit(TINY.model(fused=False).apply)(unfused, video))
     np.testing.assert_allclose(fp32_embedding, ref, rtol=0, atol=1e-5 * np.abs(ref).max())
+
+
+def test_merged_pointwise_convs_same_params_same_output(unfused, frames, fp32_embedding):
+    merged = dataclasses.replace(TINY, merge_pointwise=True)
+    plain_shapes = jax.eval_shape(make_encoder(TINY).init, jax.random.PRNGKey(0))
+    assert jax.tree.map(lambda a: a.shape, jax.eval_shape(make_encoder(merged).init, jax.random.PRNGKey(0))) == \
+        jax.tree.map(lambda a: a.shape, plain_shapes)
+    got = np.asarray(jax.jit(make_encoder(merged).encode_video)(fold_batchnorm(unfused), frames))
+    np.testing.assert_allclose(got, fp32_embedding, rtol=0, atol=1e-5 * np.abs(fp32_embedding).max())
+    with pytest.raises(ValueError, match="merge_pointwise needs fused=True"):
+        jax.eval_shape(S3DG(fused=False, merge_pointwise=True).init, jax.random.PRNGKey(0), frames.astype(jnp.float32))
 
 
 def test_key_check_lists_every_missing_extra_and_misshaped_key(unfused):

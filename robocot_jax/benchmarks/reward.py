@@ -1,14 +1,14 @@
 """Reward throughput: `python -m robocot_jax.bench reward --encoder s3d|clip|default [--batch N ...]`.
 
-What is timed (default): one jitted call that encodes N windows (uint8 `[N, F, H, W, 3]` already on the device, F =
-the encoder's `num_frames`: 1 for CLIP, whose window is its last frame) and scores each with RoboCoT's eq. 3
+What is timed (default): one jitted call that encodes N windows (uint8 `[N, F, H, W, 3]` already on the
+device, F = the encoder's `num_frames`: 1 for CLIP, whose window is its last frame) and scores each with eq. 3
 against P positive and Q failure prompt embeddings -> `[N]` rewards.  Text embeddings are computed once per
-run in real use, so random ones stand in here (the tokenizer needs no weights).  Weights are random (the
-speed does not depend on their values).  With `--episode-steps T` the whole `compute_rewards` path (RoboCoT, W = 30, S = 16) is timed instead on
-`--batch` episodes of T steps (window gathering and resampling included).  Reported per batch size: windows/s, frames/s (F frames a window),
-the median call time, compile time (lower + compile), FLOPs per window from XLA's cost analysis, and the
-arithmetic bound: the device's matmul rate (a big matmul measured in the same run, same dtype) divided by
-FLOPs per window, i.e. the windows/s the encoder would reach if every FLOP ran at matmul speed.
+run in real use, so random ones stand in here; weights are random too (speed does not depend on values).
+With `--episode-steps T` the whole `compute_rewards` path (RoboCoT, W = 30, S = 16) is timed instead, on
+`--batch` episodes of T steps (window gathering and resampling included).  Reported per batch size:
+windows/s, frames/s (F frames a window), the median call time, compile time (lower + compile), FLOPs per
+window from XLA's cost analysis, and the arithmetic bound: the device's matmul rate (a big matmul measured in
+the same run, same dtype) divided by FLOPs per window, i.e. the windows/s if every FLOP ran at matmul speed.
 """
 
 from __future__ import annotations
@@ -171,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'encoder':8} {'dtype':5} {'batch':>6} {'windows/s':>11} {'frames/s':>11} {'ms/call':>9} "
               f"{'compile s':>9} {'GFLOP/win':>9} {'bound win/s':>11}")
         for r in rows:
-            print(f"{r['encoder']:8} {r['dtype']:5} {r['batch']:6d} {r['windows_per_s']:11.1f} {r['frames_per_s']:11.1f} "
-                  f"{r['ms_per_call']:9.2f} {r['compile_s']:9.2f} {r['gflop_per_window']:9.4f} {r['bound_windows_per_s']:11.1f}")
+            print(f"{r['encoder']:8} {r['dtype']:5} {r['batch']:6d} {r['windows_per_s']:11.1f} "
+                  f"{r['frames_per_s']:11.1f} {r['ms_per_call']:9.2f} {r['compile_s']:9.2f} "
+                  f"{r['gflop_per_window']:9.4f} {r['bound_windows_per_s']:11.1f}")
     return 0 if all(np.isfinite(r["windows_per_s"]) for r in rows) else 1

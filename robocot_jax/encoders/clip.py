@@ -132,7 +132,8 @@ class ResidualAttentionBlock(nn.Module):
 
     @nn.compact
     def __call__(self, x, mask=None):
-        x = x + MultiheadAttention(self.heads, self.dtype, name="attn")(TorchLayerNorm(self.dtype, name="ln_1")(x), mask)
+        h = TorchLayerNorm(self.dtype, name="ln_1")(x)
+        x = x + MultiheadAttention(self.heads, self.dtype, name="attn")(h, mask)
         return x + Mlp(self.activation, self.dtype, name="mlp")(TorchLayerNorm(self.dtype, name="ln_2")(x))
 
 
@@ -164,7 +165,8 @@ class VisionTransformer(nn.Module):
         w = ConvWeight(c.vision_width, p, name="conv1")()
         # patchify: [B, g, p, g, p, 3] -> [B, g*g, (3, p, p)] to match the conv weight (out, in, kh, kw)
         patches = images.reshape(batch, grid, p, grid, p, 3).transpose(0, 1, 3, 5, 2, 4)
-        x = patches.reshape(batch, grid * grid, 3 * p * p).astype(self.dtype) @ w.reshape(c.vision_width, -1).astype(self.dtype).T
+        patches = patches.reshape(batch, grid * grid, 3 * p * p).astype(self.dtype)
+        x = patches @ w.reshape(c.vision_width, -1).astype(self.dtype).T
         cls = self.param("class_embedding", _init(c.vision_width**-0.5), (c.vision_width,))
         pos = self.param("positional_embedding", _init(c.vision_width**-0.5), (grid * grid + 1, c.vision_width))
         x = jnp.concatenate([jnp.broadcast_to(cls.astype(self.dtype), (batch, 1, c.vision_width)), x], axis=1)
@@ -206,7 +208,8 @@ class CLIP(nn.Module):
         c = self.cfg
         self.visual = VisionTransformer(c, self.dtype)
         self.token_embedding = TorchEmbedding(c.vocab_size, c.transformer_width, self.dtype)
-        self.positional_embedding = self.param("positional_embedding", _init(0.01), (c.context_length, c.transformer_width))
+        self.positional_embedding = self.param("positional_embedding", _init(0.01),
+                                               (c.context_length, c.transformer_width))
         self.transformer = Transformer(c.transformer_layers, c.transformer_heads, c.activation, self.dtype)
         self.ln_final = TorchLayerNorm(self.dtype)
         self.text_projection = self.param("text_projection", _init(c.transformer_width**-0.5),

@@ -24,6 +24,7 @@ from robocot_jax.encoders.clip import ClipConfig
 MERGES_FILE = "bpe_simple_vocab_16e6.txt.gz"
 # Non-parameter entries some exports carry (OpenAI JIT metadata, HF position-id buffers, open_clip masks).
 IGNORED = re.compile(r"^(input_resolution|context_length|vocab_size|attn_mask)$|position_ids$|\.attn_mask$")
+HF_NORMS = {"pre_layrnorm": "visual.ln_pre", "post_layernorm": "visual.ln_post", "final_layer_norm": "ln_final"}
 HF_BLOCK = {
     "layer_norm1": "ln_1", "layer_norm2": "ln_2", "mlp.fc1": "mlp.c_fc", "mlp.fc2": "mlp.c_proj",
     "self_attn.out_proj": "attn.out_proj",
@@ -51,10 +52,8 @@ def hf_to_openai(state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
             out[fixed[key]] = value
         elif key in ("visual_projection.weight", "text_projection.weight"):
             out["visual.proj" if key.startswith("visual") else "text_projection"] = value.T
-        elif m := re.fullmatch(r"(vision_model|text_model)\.(pre_layrnorm|post_layernorm|final_layer_norm)\.(weight|bias)", key):
-            tower, norm, kind = m.groups()
-            name = {"pre_layrnorm": "visual.ln_pre", "post_layernorm": "visual.ln_post", "final_layer_norm": "ln_final"}[norm]
-            out[f"{name}.{kind}"] = value
+        elif (m := re.fullmatch(r"(?:vision_model|text_model)\.(\w+)\.(weight|bias)", key)) and m.group(1) in HF_NORMS:
+            out[f"{HF_NORMS[m.group(1)]}.{m.group(2)}"] = value
         elif m := re.fullmatch(r"(vision_model|text_model)\.encoder\.layers\.(\d+)\.(.+)\.(weight|bias)", key):
             tower, layer, module, kind = m.groups()
             prefix = f"{'visual.' if tower == 'vision_model' else ''}transformer.resblocks.{layer}"
@@ -127,7 +126,8 @@ def load_clip_folder(folder: str | Path, config: ClipConfig | None = None):
     else:
         found = sorted(folder.glob("*.safetensors"))
         if len(found) != 1:
-            raise ValueError(f"CLIP folder {folder} must hold exactly one *.safetensors file; found {[p.name for p in found]}")
+            names = [p.name for p in found]
+            raise ValueError(f"CLIP folder {folder} must hold exactly one *.safetensors file; found {names}")
         weights = found[0]
     params, cfg = params_from_state_dict(read_safetensors(weights), config)
     merges = folder / MERGES_FILE

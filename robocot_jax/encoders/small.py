@@ -120,7 +120,8 @@ class TextTower(nn.Module):
         mask = nn.make_attention_mask(valid, valid)
         for layer in range(c.text_layers):
             h = nn.LayerNorm(dtype=self.dtype, name=f"block{layer}_norm1")(x)
-            x = x + nn.MultiHeadDotProductAttention(c.text_heads, dtype=self.dtype, name=f"block{layer}_attn")(h, h, mask=mask)
+            attn = nn.MultiHeadDotProductAttention(c.text_heads, dtype=self.dtype, name=f"block{layer}_attn")
+            x = x + attn(h, h, mask=mask)
             h = nn.LayerNorm(dtype=self.dtype, name=f"block{layer}_norm2")(x)
             h = nn.gelu(nn.Dense(4 * c.text_width, dtype=self.dtype, name=f"block{layer}_fc1")(h))
             x = x + nn.Dense(c.text_width, dtype=self.dtype, name=f"block{layer}_fc2")(h)
@@ -173,8 +174,10 @@ def make_encoder(config: SmallEncoderConfig | None = None, *, vocab: Sequence[st
 
     def encode_text(params, tokens):
         if tokens.ndim != 2 or tokens.shape[1] > cfg.context_length:
-            raise ValueError(f"default.encode_text: tokens must be int [P, L<={cfg.context_length}]; got {tokens.shape}")
-        return model.apply({"params": params}, tokens.astype(jnp.int32), method=SmallVideoText.encode_text).astype(jnp.float32)
+            raise ValueError(f"default.encode_text: tokens must be int [P, L<={cfg.context_length}]; "
+                             f"got {tokens.shape}")
+        out = model.apply({"params": params}, tokens.astype(jnp.int32), method=SmallVideoText.encode_text)
+        return out.astype(jnp.float32)
 
     return Encoder(name=NAME, init=init, encode_video=encode_video, encode_text=encode_text,
                    tokenize=tokenizer.tokenize, num_frames=cfg.num_frames, embed_dim=cfg.embed_dim,
@@ -194,6 +197,8 @@ def load_encoder(checkpoint_dir: str | Path = DEFAULT_DIR, *, dtype: str = "fp32
     cfg = SmallEncoderConfig(**config)
     vocab = WordTokenizer.words_from_text((folder / VOCAB_FILE).read_text(encoding="utf-8"))
     encoder = make_encoder(cfg, vocab=vocab, dtype=dtype)
-    expected = {k: tuple(v.shape) for k, v in flatten_params(jax.eval_shape(encoder.init, jax.random.PRNGKey(0))).items()}
-    check_keys(expected, {k: tuple(v.shape) for k, v in flatten_params(params).items()}, what=f"{NAME} encoder {folder}")
+    shapes = jax.eval_shape(encoder.init, jax.random.PRNGKey(0))
+    expected = {k: tuple(v.shape) for k, v in flatten_params(shapes).items()}
+    got = {k: tuple(v.shape) for k, v in flatten_params(params).items()}
+    check_keys(expected, got, what=f"{NAME} encoder {folder}")
     return encoder, jax.tree.map(jnp.asarray, params)

@@ -111,7 +111,8 @@ def compute_rewards(cfg, encoder, params, prompts, frames, env_rewards, valid) -
     return flat.reshape(*batch, t).astype(jnp.float32) * mask
 
 
-def make_reward_fn(cfg: RewardConfig, encoder: Encoder | None, params: Params, prompts: PromptEmbeddings | None) -> RewardFn:
+def make_reward_fn(cfg: RewardConfig, encoder: Encoder | None, params: Params,
+                   prompts: PromptEmbeddings | None) -> RewardFn:
     """`fn(frames, env_rewards, valid) -> rewards`, jitted; params and prompts are jit arguments, not constants."""
     check_setup(cfg, encoder, prompts)
     jitted = jax.jit(functools.partial(compute_rewards, cfg, encoder))

@@ -129,3 +129,25 @@ def test_gelu_activation_option(tiny_params):
     assert quick.shape == gelu.shape and float(jnp.abs(quick - gelu).max()) > 1e-4
     with pytest.raises(ValueError, match="activation must be one of"):
         ClipConfig(activation="relu")
+
+
+def test_load_folder_through_registry_and_tokenize(tiny_params, tmp_path):
+    """Torch-free loader path: our params as an OpenAI-layout safetensors + a merges file -> registry load."""
+    import gzip
+
+    from safetensors.numpy import save_file
+
+    from robocot_jax.encoders import load_encoder
+
+    save_file({k: np.array(v, order="C") for k, v in state_dict_from_params(tiny_params).items()},
+              str(tmp_path / "open_clip_model.safetensors"))
+    with gzip.open(tmp_path / "bpe_simple_vocab_16e6.txt.gz", "wt", encoding="utf-8") as handle:
+        handle.write("#version: 0.2\nh e\nl l\n")
+    enc, params = load_encoder("clip", str(tmp_path), dtype="fp32")
+    tokens = enc.tokenize(["hello", "a much longer text that will be cut at sixteen tokens " * 2])
+    assert tokens.shape == (2, 16) and tokens[1, -1] == 515  # EOT id: 512 + 2 merges + 1
+    got = jax.jit(enc.encode_text)(params, jnp.asarray(tokens))
+    want = jax.jit(make_encoder(TINY).encode_text)(tiny_params, jnp.asarray(tokens))
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    with pytest.raises(ValueError, match="exactly one"):
+        load_encoder("clip", str(tmp_path / "missing_dir"))

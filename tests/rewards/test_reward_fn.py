@@ -143,3 +143,20 @@ def test_setup_errors():
         make_reward_fn(RewardConfig(), None, None, None)
     with pytest.raises(ValueError, match="non-empty string"):
         embed_prompts(enc, {}, instruction="")
+
+
+def test_robocot_with_small_encoder_bf16_batched():
+    """The real default encoder through the full path: [2 seeds, 2 envs, T=20], bf16, rewards in (0, 1)."""
+    from robocot_jax.encoders.small import SmallEncoderConfig, make_encoder
+
+    cfg = SmallEncoderConfig(num_frames=4, image_size=32, widths=(8, 16), embed_dim=16, context_length=8,
+                             text_width=16, text_layers=1, text_heads=2)
+    enc = make_encoder(cfg, vocab=["open", "drawer", "hand", "away"], dtype="bf16")
+    params = jax.jit(enc.init)(jax.random.PRNGKey(0))
+    prompts = embed_prompts(enc, params, "open drawer", positives=["hand drawer", "open drawer"], negatives=["away"])
+    fn = make_reward_fn(RewardConfig(window=6, stride=4), enc, params, prompts)
+    frames = jnp.asarray(np.random.default_rng(0).integers(0, 256, (2, 2, 20, 40, 48, 3), dtype=np.uint8))
+    valid = jnp.asarray(np.arange(20) < np.array([[20, 13], [5, 1]])[..., None])
+    got = np.asarray(fn(frames, jnp.zeros((2, 2, 20)), valid))
+    assert got.shape == (2, 2, 20) and np.all(np.isfinite(got))
+    assert np.all((got > 0) & (got < 1) | ~np.asarray(valid)) and np.all(got[~np.asarray(valid)] == 0)

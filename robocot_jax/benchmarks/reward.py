@@ -40,6 +40,9 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episode-steps", type=int, default=0,
                         help="time the whole reward fn (robocot, W=30, S=16) on --batch episodes of this many steps "
                              "instead of bare windows; windows/s then counts ceil(T/16) windows an episode")
+    parser.add_argument("--encode-chunk", type=int, default=0,
+                        help="with --episode-steps: RewardConfig.encode_chunk (clips per encoder call, 0 = all); "
+                             "XLA counts a loop body once, so FLOPs/bound are not meaningful with chunks")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
@@ -75,12 +78,12 @@ def window_reward_fn(encoder):
     return jax.jit(fn)
 
 
-def episode_reward_fn(encoder, positives, negatives):
+def episode_reward_fn(encoder, positives, negatives, encode_chunk: int):
     """(params, prompts, frames [N, T, H, W, 3]) -> robocot rewards [N, T]: the full `compute_rewards` path."""
     from robocot_jax.rewards import RewardConfig, compute_rewards
     from robocot_jax.rewards.prompts import PromptEmbeddings
 
-    cfg = RewardConfig()
+    cfg = RewardConfig(encode_chunk=encode_chunk)
     prompts = PromptEmbeddings(positives[:1], positives, negatives, positives[:0])
 
     def fn(params, prompts, frames):
@@ -136,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     positives = jax.random.normal(key, (args.positives, encoder.embed_dim))
     negatives = jax.random.normal(jax.random.fold_in(key, 1), (args.negatives, encoder.embed_dim))
     if args.episode_steps:
-        fn, prompts, cfg = episode_reward_fn(encoder, positives, negatives)
+        fn, prompts, cfg = episode_reward_fn(encoder, positives, negatives, args.encode_chunk)
         text_args, frames_per_item = (prompts,), args.episode_steps
         windows_per_item = -(-args.episode_steps // cfg.stride)
     else:

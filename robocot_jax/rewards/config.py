@@ -23,6 +23,8 @@ class RewardConfig:
     image_pooling: how image encoders (num_frames = 1) see a window or an episode: "last" frame, or "mean"
         of the (per-frame normalised, for cosine encoders) embeddings of `pool_frames` resampled frames.
     vlmrm_alpha: VLM-RM's α in P = α ddᵀ/‖d‖² + (1-α) I; α = 0 is the plain cosine-similarity reward.
+    encode_chunk: at most this many clips (or frames) per encoder call inside the jitted reward, run in
+        sequence with `lax.map` (bounds activation memory for many envs x windows); 0 = all in one call.
     """
 
     method: str = "robocot"
@@ -34,6 +36,7 @@ class RewardConfig:
     image_pooling: str = "last"
     pool_frames: int = 8
     vlmrm_alpha: float = 0.0
+    encode_chunk: int = 0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -47,5 +50,7 @@ class RewardConfig:
             raise ValueError(f"RewardConfig.image_pooling must be one of {IMAGE_POOLING}; got {self.image_pooling!r}")
         if self.pool_frames < 1:
             raise ValueError(f"RewardConfig.pool_frames must be >= 1; got {self.pool_frames}")
+        if self.encode_chunk < 0:
+            raise ValueError(f"RewardConfig.encode_chunk must be >= 0 (0 = no chunking); got {self.encode_chunk}")
         if not 0.0 <= self.vlmrm_alpha <= 1.0:
             raise ValueError(f"RewardConfig.vlmrm_alpha must be in [0, 1]; got {self.vlmrm_alpha}")

@@ -28,17 +28,27 @@ from robocot_jax.rewards.prompts import PromptEmbeddings
 RewardFn = Callable[[jnp.ndarray, jnp.ndarray, jnp.ndarray], jnp.ndarray]
 
 
+def encode_batched(cfg: RewardConfig, encoder: Encoder, params: Params, clips: jnp.ndarray) -> jnp.ndarray:
+    """`encoder.encode_video` on `[M, F, H, W, 3]`, in sequential chunks of `cfg.encode_chunk` clips."""
+    m, chunk = clips.shape[0], cfg.encode_chunk
+    if not chunk or m <= chunk:
+        return encoder.encode_video(params, clips)
+    padded = jnp.concatenate([clips, jnp.zeros(((-m) % chunk, *clips.shape[1:]), clips.dtype)])
+    out = jax.lax.map(lambda c: encoder.encode_video(params, c), padded.reshape(-1, chunk, *clips.shape[1:]))
+    return out.reshape(-1, out.shape[-1])[:m]
+
+
 def encode_clips(cfg: RewardConfig, encoder: Encoder, params: Params, frames, starts, ends) -> jnp.ndarray:
     """Embed clips [starts, ends) of frames `[N, T, H, W, 3]` (bounds `[N, K]`) -> `[N, K, D]`."""
     n, k = starts.shape
     if encoder.num_frames > 1:
         idx = windows.resample_indices(starts, ends, encoder.num_frames).reshape(n, -1)
         clips = windows.gather_frames(frames, idx).reshape(n * k, encoder.num_frames, *frames.shape[2:])
-        return encoder.encode_video(params, clips).reshape(n, k, -1)
+        return encode_batched(cfg, encoder, params, clips).reshape(n, k, -1)
     per_clip = 1 if cfg.image_pooling == "last" else cfg.pool_frames
     idx = windows.resample_indices(starts, ends, per_clip).reshape(n, -1)
     images = windows.gather_frames(frames, idx).reshape(n * k * per_clip, 1, *frames.shape[2:])
-    emb = encoder.encode_video(params, images).reshape(n, k, per_clip, -1)
+    emb = encode_batched(cfg, encoder, params, images).reshape(n, k, per_clip, -1)
     if per_clip > 1 and encoder.similarity == "cosine":
         emb = formulas.l2_normalize(emb)
     return emb.mean(axis=2)
@@ -69,7 +79,7 @@ def _roboclip(cfg, encoder, params, prompts, frames, valid):
 
 def _per_frame(cfg, encoder, params, prompts, frames, valid):
     n, t = frames.shape[:2]
-    x = encoder.encode_video(params, frames.reshape(n * t, 1, *frames.shape[2:])).reshape(n, t, -1)
+    x = encode_batched(cfg, encoder, params, frames.reshape(n * t, 1, *frames.shape[2:])).reshape(n, t, -1)
     if cfg.method == "liv":
         return formulas.cosine_reward(x, prompts.instruction[0])
     return formulas.vlmrm_reward(x, prompts.instruction, prompts.baselines, cfg.vlmrm_alpha)

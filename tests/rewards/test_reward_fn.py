@@ -130,6 +130,18 @@ def test_batch_dims_and_lengths():
             assert np.all(got[i, j, lengths[i, j]:] == 0) and np.all(got[i, j, : lengths[i, j]] > 0)
 
 
+@pytest.mark.parametrize("method,frames_per_clip", [("robocot", 2), ("liv", 1)])
+def test_chunked_encoding_matches_one_call(method, frames_per_clip):
+    enc = fake_encoder(frames_per_clip)
+    prompts = embed_prompts(enc, {}, **COT)
+    rng = np.random.default_rng(1)
+    frames = jnp.asarray(rng.integers(0, 255, (3, 11, 4, 4, 3), dtype=np.uint8))
+    valid, env = jnp.asarray(np.arange(11) < np.array([[11], [7], [2]])), jnp.zeros((3, 11))
+    whole = make_reward_fn(RewardConfig(method=method, window=4, stride=3), enc, {}, prompts)(frames, env, valid)
+    chunked = make_reward_fn(RewardConfig(method=method, window=4, stride=3, encode_chunk=5), enc, {}, prompts)
+    np.testing.assert_allclose(chunked(frames, env, valid), whole, rtol=1e-6)  # 12 or 33 clips: a ragged last chunk
+
+
 def test_setup_errors():
     enc = fake_encoder(2)
     with pytest.raises(ValueError, match="needs an image encoder"):

@@ -16,6 +16,7 @@ resampled from the window; see `robocot_jax.rewards`).  Preprocessing: centre sq
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Any, Sequence
 
 import flax.linen as nn
@@ -26,6 +27,8 @@ from robocot_jax.encoders.base import Encoder, check_frames
 from robocot_jax.encoders.preprocess import CLIP_MEAN, CLIP_STD, compute_dtype, preprocess_frames
 
 LN_EPS = 1e-5
+# Where users put CLIP weights (one *.safetensors, OpenAI/OpenCLIP or HF layout, + bpe_simple_vocab_16e6.txt.gz).
+DEFAULT_DIR = Path(__file__).resolve().parents[2] / "assets" / "encoders" / "clip"
 ACTIVATIONS = {
     "quick_gelu": lambda h: h * jax.nn.sigmoid(1.702 * h),
     "gelu": lambda h: jax.nn.gelu(h, approximate=False),  # torch.nn.GELU()

@@ -14,7 +14,8 @@ import json
 import typing
 from typing import Any
 
-METHODS = ("robocot", "roboclip", "clip", "liv", "oracle")
+from robocot_jax.rewards.config import METHODS, RewardConfig
+
 OBS_TYPES = ("state", "pixels")
 JUDGES = ("gt", "vlm", "encoder")
 
@@ -74,6 +75,7 @@ class TrainConfig:
     video: bool = True  # write a video of one eval rollout per eval when rendering is available
     agent: AgentConfig = AgentConfig()
     replay: ReplayConfig = ReplayConfig()
+    reward: RewardConfig = RewardConfig()  # its `method` is always --method (no --reward.method flag)
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -113,7 +115,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
     from robocot_jax.agents.drqv2.networks import parse_schedule
 
     parse_schedule(cfg.agent.stddev_schedule)  # raises on a bad schedule string
-    return cfg
+    return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, method=cfg.method))
 
 
 def to_dict(cfg: Any) -> dict:
@@ -142,6 +144,8 @@ def from_dict(data: dict, cls: type = TrainConfig) -> Any:
 def _flat_fields(cls: type, prefix: str = "") -> list[tuple[str, type]]:
     out = []
     for name, hint in typing.get_type_hints(cls).items():
+        if cls is RewardConfig and name == "method":
+            continue  # set from the top-level --method
         if dataclasses.is_dataclass(hint):
             out += _flat_fields(hint, f"{prefix}{name}.")
         else:

@@ -7,6 +7,7 @@ Every cross-package call of the trainer goes through here, so an interface chang
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Callable
 
 import jax
@@ -40,8 +41,8 @@ def episode_len(cfg: TrainConfig, env) -> int:
 
 
 def needs_frames(cfg: TrainConfig) -> bool:
-    """Whether episodes must be rendered on the host (reward model frames)."""
-    return cfg.method != "oracle"
+    """Whether episodes must be rendered on the host (reward model or a frame-based judge)."""
+    return cfg.method != "oracle" or cfg.judge != "gt"
 
 
 def render_state_fn(env) -> Callable:
@@ -87,38 +88,79 @@ def observe_fn(cfg: TrainConfig, env) -> Callable:
     return observe
 
 
-def gt_judge(cfg: TrainConfig) -> Callable[[np.ndarray], np.ndarray]:
+def sim_success(cfg: TrainConfig, success_steps: np.ndarray) -> np.ndarray:
     """success_steps [..., T] -> bool [...]: the simulator success flag was on for >= success_min_steps env
-    steps of the episode, or during the last agent step (RoboCoT's code: sum(info['success']) > 10)."""
-
-    def judge(success_steps: np.ndarray) -> np.ndarray:
-        success_steps = np.asarray(success_steps)
-        return (success_steps.sum(-1) >= cfg.success_min_steps) | (success_steps[..., -1] > 0)
-
-    return judge
+    steps of the episode, or during the last agent step (RoboCoT's code: sum(info['success']) > 10).
+    This is the `gt` judge's input and the eval success metric."""
+    success_steps = np.asarray(success_steps)
+    return (success_steps.sum(-1) >= cfg.success_min_steps) | (success_steps[..., -1] > 0)
 
 
-def make_rewarder(cfg: TrainConfig, env) -> tuple[Callable, str]:
-    """(fn(traj) -> rewards [S, N, T] float32, description).  oracle = MetaWorld's dense env reward."""
-    if cfg.method == "oracle":
-        return (lambda traj, frames=None: np.asarray(traj.env_reward, np.float32)), "oracle: env dense reward"
-    try:
-        from robocot_jax import rewards
-        from robocot_jax.encoders import get_encoder
-        from robocot_jax.planner import library
-    except ImportError as err:
-        raise RuntimeError(f"method {cfg.method!r} needs robocot_jax.rewards/planner, not in this build: {err}") from err
-    encoder = get_encoder(cfg.encoder)
+def prompt_task(task: str) -> str:
+    """The prompt-library task for cfg.task (the fake env borrows reach-v3's prompts)."""
+    return "reach-v3" if is_fake(task) else task
+
+
+def load_reward_encoder(name: str, prompts) -> tuple[Any, Any, str]:
+    """(encoder, params, description): shipped weights when the module's DEFAULT_DIR exists, else random
+    init (the small `default` encoder then gets the task prompts' words as its vocabulary)."""
+    import importlib
+
+    from robocot_jax.encoders import ENCODERS, get_encoder, load_encoder
+
+    if name not in ENCODERS:
+        raise ValueError(f"unknown encoder {name!r}; registered: {sorted(ENCODERS)}")
+    folder = getattr(importlib.import_module(ENCODERS[name]), "DEFAULT_DIR", None)
+    if folder is not None and folder.exists():
+        encoder, params = load_encoder(name, str(folder))
+        return encoder, params, f"encoder {name!r} with weights from {folder}"
+    kwargs = {}
+    if name == "default":
+        from robocot_jax.encoders.word_tokenizer import build_vocab
+
+        kwargs["vocab"] = build_vocab([prompts.instruction, *prompts.subgoals, *prompts.failures, prompts.success])
+    encoder = get_encoder(name, **kwargs)
     params = encoder.init(jax.random.PRNGKey(0))
-    prompts = library.prompts_for(cfg.task) if hasattr(library, "prompts_for") else library.get_prompts(cfg.task)
-    reward_fn = rewards.make_reward_fn(rewards.RewardConfig(method=cfg.method), encoder, params, prompts)
+    return encoder, params, f"encoder {name!r} with RANDOM-INIT weights (no checkpoint at {folder}): rewards are noise"
+
+
+def make_rewarder(cfg: TrainConfig, env) -> tuple[Callable, Any, str]:
+    """(fn(traj, frames) -> rewards [S, N, T] float32, (encoder, params) or None, description)."""
+    if cfg.method == "oracle":
+        return (lambda traj, frames: np.asarray(traj.env_reward, np.float32)), None, "oracle (MetaWorld dense reward)"
+    from robocot_jax.planner.library import get_prompts
+    from robocot_jax.rewards import embed_prompts, make_reward_fn
+
+    prompts = get_prompts(prompt_task(cfg.task))
+    encoder, params, description = load_reward_encoder(cfg.encoder, prompts)
+    embedded = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
+    reward_fn = make_reward_fn(dataclasses.replace(cfg.reward, method=cfg.method), encoder, params, embedded)
 
     def rewarder(traj, frames):
-        env_rewards = np.asarray(traj.env_reward, np.float32)
-        lead = env_rewards.shape[:-1]
-        flat = frames.reshape(-1, *frames.shape[-4:])
-        valid = np.ones(flat.shape[:2], bool)
-        out = reward_fn(jnp.asarray(flat), jnp.asarray(env_rewards.reshape(flat.shape[:2])), jnp.asarray(valid))
-        return np.asarray(out, np.float32).reshape(*lead, -1)
+        env_rewards = np.asarray(traj.env_reward, np.float32)  # [S, N, T]
+        valid = np.ones(env_rewards.shape, bool)
+        return np.asarray(reward_fn(jnp.asarray(frames), jnp.asarray(env_rewards), jnp.asarray(valid)), np.float32)
 
-    return rewarder, f"{cfg.method}: encoder {cfg.encoder!r} (RANDOM-INIT weights)"
+    return rewarder, (encoder, params), f"{cfg.method}: {description}"
+
+
+def make_success_judge(cfg: TrainConfig, reward_encoder) -> Callable[[np.ndarray, Any], np.ndarray]:
+    """fn(success_steps [S, N, T], final_frames [S, N, H, W, 3] or None) -> bool [S, N] (planner judges)."""
+    from robocot_jax.planner.judges import make_judge
+
+    kwargs = {}
+    if cfg.judge == "encoder":
+        if reward_encoder is None:
+            raise ValueError("judge 'encoder' needs a video-text reward encoder; method 'oracle' has none")
+        kwargs = dict(encoder=reward_encoder[0], params=reward_encoder[1])
+    judge = make_judge(cfg.judge, **kwargs)
+    task = prompt_task(cfg.task)
+
+    def decide(success_steps, final_frames):
+        flags = sim_success(cfg, success_steps)
+        lead = flags.shape
+        frames = None if final_frames is None else np.asarray(final_frames).reshape(-1, *np.shape(final_frames)[-3:])
+        result = judge(frames, task, sim_success=flags.reshape(-1))
+        return np.asarray(result.success, bool).reshape(lead)
+
+    return decide

@@ -62,7 +62,7 @@ def build_programs(cfg: TrainConfig, check_memory: bool = True) -> Programs:
 def _check_finite(what: str, values: np.ndarray, seeds, frame: int, agent_step: int) -> str | None:
     bad = ~np.isfinite(np.asarray(values).reshape(len(seeds), -1)).all(-1)
     if bad.any():
-        return f"non-finite {what} at frame {frame} (agent step {agent_step}), seed(s) {list(np.array(seeds)[bad])}"
+        return f"non-finite {what} at frame {frame} (agent step {agent_step}), seed(s) {[int(s) for s in np.array(seeds)[bad]]}"
     return None
 
 
@@ -73,6 +73,27 @@ def _flat_frames(renderer, render_state) -> np.ndarray:
     flat = jax.tree.map(lambda x: x.reshape(s * n, *x.shape[2:]), after)
     frames = renderer(flat)
     return frames.reshape(s, n, *frames.shape[1:])
+
+
+def collect_episode(programs: Programs, ts, random: bool, rewarder, judge, renderer, timings: dict | None = None):
+    """One episode per env per seed: rollout (device) -> render, reward, judge (host).  `timings`, when
+    given, accumulates seconds per phase (with device sync), for the bench."""
+    clock = time.perf_counter()
+
+    def lap(name, value):
+        nonlocal clock
+        if timings is not None:
+            jax.block_until_ready(value)
+            now = time.perf_counter()
+            timings[name] = timings.get(name, 0.0) + now - clock
+            clock = now
+        return value
+
+    ts, traj = lap("rollout", programs.collect(ts, random))
+    frames = lap("render", _flat_frames(renderer, traj.render_state)) if renderer else None
+    rewards = lap("reward", rewarder(traj, frames))
+    judged = lap("judge", judge(traj.success_steps, None if frames is None else frames[:, :, -1]))
+    return ts, traj, rewards, judged
 
 
 def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
@@ -88,11 +109,11 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
         train_log.truncate(counters["frames"])
         eval_log.truncate(counters["frames"])
         print(f"resumed {out} at frame {counters['frames']}")
-    rewarder, reward_desc = adapters.make_rewarder(cfg, programs.env)
-    judge = adapters.gt_judge(cfg)
+    rewarder, reward_encoder, reward_desc = adapters.make_rewarder(cfg, programs.env)
+    judge = adapters.make_success_judge(cfg, reward_encoder)
     renderer = adapters.host_renderer(programs.env, cfg.render_size) if adapters.needs_frames(cfg) else None
     frames_per_iter = cfg.envs_per_seed * programs.episode_len * cfg.action_repeat
-    print(f"task {cfg.task} | method {reward_desc} | obs {cfg.obs} | seeds {list(cfg.seeds)} | "
+    print(f"task {cfg.task} | reward {reward_desc} | obs {cfg.obs} | seeds {list(cfg.seeds)} | "
           f"{cfg.frames} frames = {frames_per_iter} per iteration ({cfg.envs_per_seed} env(s)/seed x "
           f"{programs.episode_len} agent steps x action repeat {cfg.action_repeat}) | judge {cfg.judge} | "
           f"replay {programs.replay_spec.num_episodes} + D_E {programs.success_spec.num_episodes} episode slots/seed")
@@ -106,7 +127,7 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
 
     def evaluate():
         returns, traj = programs.evaluate(ts)
-        success = judge(np.asarray(traj.success_steps))
+        success = adapters.sim_success(cfg, traj.success_steps)  # eval success is the simulator's
         for i, seed in enumerate(cfg.seeds):
             eval_log.write({"frame": counters["frames"], "seed": int(seed), "success_rate": float(success[i].mean()),
                             "return": float(np.asarray(returns)[i].mean())})
@@ -128,13 +149,11 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
         eval_success = evaluate()
         counters["next_eval"] += cfg.eval_every_frames
     while counters["frames"] < cfg.frames:
-        ts, traj = programs.collect(ts, counters["frames"] < cfg.seed_frames)
-        frames = _flat_frames(renderer, traj.render_state) if renderer else None
-        rewards = rewarder(traj, frames)
         step = int(np.asarray(ts.agent_step)[0])
+        ts, traj, rewards, judged = collect_episode(programs, ts, counters["frames"] < cfg.seed_frames, rewarder,
+                                                    judge, renderer)
         if problem := _check_finite("reward", rewards, cfg.seeds, counters["frames"], step):
             stop(problem)
-        judged = judge(np.asarray(traj.success_steps))
         ts = programs.store(ts, traj, rewards, judged)
         counters["frames"] += frames_per_iter
         row = {"frame": counters["frames"], "agent_step": step, "episode_env_return": float(traj.env_reward.sum(-1).mean()),

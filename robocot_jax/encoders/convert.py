@@ -65,9 +65,9 @@ def load_word_list(path: str | Path) -> list[str]:
 def convert_s3d(weights: str | Path, dictionary: str | Path, out: str | Path) -> Path:
     """s3d_howto100m.pth + s3d_dict.npy -> Flax checkpoint folder (vocab size read from the checkpoint)."""
     from robocot_jax.encoders.s3d import VOCAB_FILE, S3DConfig, unfused_shapes
-    from robocot_jax.encoders.torch_zip import find_state_dict, load_torch_zip
+    from robocot_jax.encoders.torch_checkpoint import find_state_dict, load_torch_checkpoint
 
-    state_dict = find_state_dict(load_torch_zip(weights), path=str(weights))
+    state_dict = find_state_dict(load_torch_checkpoint(weights), path=str(weights))
     embedding = state_dict.get("text_module.word_embd.weight")
     config = S3DConfig(**({"vocab_size": int(embedding.shape[0])} if embedding is not None and embedding.ndim == 2 else {}))
     variables = state_dict_to_variables(state_dict, unfused_shapes(config), source=str(weights))
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m robocot_jax.encoders.convert")
     sub = parser.add_subparsers(dest="encoder", required=True)
     s3d = sub.add_parser("s3d", help="S3D-G MIL-NCE (s3d_howto100m.pth + s3d_dict.npy)")
-    s3d.add_argument("--weights", required=True, help="PyTorch zip checkpoint, e.g. s3d_howto100m.pth")
+    s3d.add_argument("--weights", required=True, help="PyTorch checkpoint (zip or legacy), e.g. s3d_howto100m.pth")
     s3d.add_argument("--dict", required=True, dest="dictionary", help="word list s3d_dict.npy")
     s3d.add_argument("--out", required=True, help="output folder")
     args = parser.parse_args(argv)

@@ -18,7 +18,7 @@ from robocot_jax.encoders.convert import state_dict_to_variables
 from robocot_jax.encoders.preprocess import preprocess_frames
 from robocot_jax.encoders.s3d import S3DConfig, S3DTokenizer, fold_batchnorm, make_encoder, random_variables, unfused_shapes
 from robocot_jax.encoders.s3d_model import S3DG, max_pool_tf_same, space_to_depth
-from s3d_torch_zip_writer import to_torch_state_dict, write_torch_zip
+from s3d_torch_checkpoint_writer import to_torch_state_dict, write_torch_zip
 
 TINY = S3DConfig(num_frames=8, image_size=32, vocab_size=40)
 

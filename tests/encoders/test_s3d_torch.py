@@ -14,7 +14,7 @@ torch = pytest.importorskip("torch")
 
 from robocot_jax.encoders.convert import main as convert_main  # noqa: E402
 from robocot_jax.encoders.s3d import load_s3d  # noqa: E402
-from robocot_jax.encoders.torch_zip import find_state_dict, load_torch_zip  # noqa: E402
+from robocot_jax.encoders.torch_checkpoint import find_state_dict, load_torch_checkpoint  # noqa: E402
 from torch_reference_s3d import TorchS3DG, randomize  # noqa: E402
 
 VOCAB = 60
@@ -48,17 +48,24 @@ def _video_parity(reference, batch: int, frames: int, size: int) -> float:
     return _relative_error(got, want)
 
 
-def test_torch_zip_reader_matches_torch_load(reference):
-    model, _ = reference
+@pytest.mark.parametrize("zip_format", [True, False], ids=["zip", "legacy"])
+def test_checkpoint_reader_matches_torch_load(reference, zip_format):
+    model, folder = reference
     mixed = {"w": torch.randn(3, 4).t(), "h": torch.randn(5).half(), "b": torch.randn(2, 2).bfloat16(),
              "i": torch.arange(6).view(2, 3)[:, 1:], "n": torch.tensor(2)}
-    path = reference[1].parent / "mixed.pth"
-    torch.save({"model": mixed}, path)
-    got = find_state_dict(load_torch_zip(path))
+    path = folder.parent / f"mixed_{zip_format}.pth"
+    torch.save({"model": mixed}, path, _use_new_zipfile_serialization=zip_format)
+    got = find_state_dict(load_torch_checkpoint(path))
     for key, tensor in mixed.items():
         np.testing.assert_array_equal(got[key].astype(np.float64), tensor.double().numpy(), err_msg=key)
-    state = find_state_dict(load_torch_zip(reference[1].parent / "s3d_howto100m.pth"))
+    legacy = folder.parent / "s3d_legacy.pth"
+    torch.save(model.state_dict(), legacy, _use_new_zipfile_serialization=False)  # as 2020-era checkpoints
+    state = find_state_dict(load_torch_checkpoint(folder.parent / "s3d_howto100m.pth"))
     assert sorted(state) == sorted(model.state_dict())  # num_batches_tracked included, ignored by the converter
+    legacy_state = find_state_dict(load_torch_checkpoint(legacy))
+    for key, tensor in model.state_dict().items():
+        np.testing.assert_array_equal(legacy_state[key], tensor.numpy(), err_msg=key)
+        np.testing.assert_array_equal(state[key], tensor.numpy(), err_msg=key)
 
 
 @pytest.mark.parametrize("frames,size", [(8, 64), (10, 80)])  # 10 x 80: odd sizes, ceil-mode pools engaged

@@ -1,13 +1,15 @@
-"""Test helper: write a PyTorch-layout zip checkpoint from numpy arrays without torch.
+"""Test helper: write PyTorch checkpoints (zip and legacy layouts) from numpy arrays without torch.
 
-The pickle is emitted opcode by opcode (protocol 2, as `torch.save` writes it): tensors are
-`torch._utils._rebuild_tensor_v2(persistent ('storage', torch.<T>Storage, key, 'cpu', numel), offset,
-size, stride, False, OrderedDict())` and storages are the raw little-endian bytes in `<prefix>/data/<key>`.
-So the torch-free reader is tested on the real layout even where torch is not installed.
+The object pickle is emitted opcode by opcode (protocol 2, as `torch.save` writes it): tensors are
+`torch._utils._rebuild_tensor_v2(persistent ('storage', torch.<T>Storage, key, 'cpu', numel[, None]),
+offset, size, stride, False, OrderedDict())`.  Zip: storages are the raw little-endian bytes in
+`<prefix>/data/<key>`.  Legacy: magic, protocol and sys-info pickles, the object, the key list, then per key
+an int64 element count and the bytes.  So the torch-free reader is tested on the real layouts without torch.
 """
 
 from __future__ import annotations
 
+import pickle
 import struct
 import zipfile
 from pathlib import Path
@@ -44,8 +46,9 @@ def _global(module: str, name: str) -> bytes:
 
 
 class _Writer:
-    def __init__(self):
+    def __init__(self, legacy: bool = False):
         self.storages: dict[int, tuple[str, np.ndarray]] = {}
+        self.legacy = legacy
 
     def storage_key(self, storage: np.ndarray) -> str:
         key = self.storages.setdefault(id(storage), (str(len(self.storages)), storage))[0]
@@ -56,7 +59,8 @@ class _Writer:
                                                                 value.shape, _contiguous_strides(value.shape))
         key = self.storage_key(view.storage)
         storage_type = _global("torch", STORAGE_NAMES[view.storage.dtype.name])
-        pid = _tuple([_string("storage"), storage_type, _string(key), _string("cpu"), _int(view.storage.size)]) + b"Q"
+        fields = [_string("storage"), storage_type, _string(key), _string("cpu"), _int(view.storage.size)]
+        pid = _tuple(fields + ([b"N"] if self.legacy else [])) + b"Q"
         hooks = _global("collections", "OrderedDict") + b")R"
         args = [pid, _int(view.offset), _tuple([_int(n) for n in view.size]),
                 _tuple([_int(s) for s in view.stride]), b"\x89", hooks]
@@ -93,6 +97,22 @@ def write_torch_zip(path: str | Path, obj: Any, *, prefix: str = "archive", pick
         for key, storage in writer.storages.values():
             archive.writestr(f"{prefix}/data/{key}", storage.astype(storage.dtype.newbyteorder("<")).tobytes())
         archive.writestr(f"{prefix}/version", "3\n")
+    return Path(path)
+
+
+def write_torch_legacy(path: str | Path, obj: Any) -> Path:
+    """Write `obj` in torch's pre-1.6 (non-zip) layout at `path`."""
+    writer = _Writer(legacy=True)
+    body = b"\x80\x02" + writer.value(obj) + b"."
+    sys_info = {"protocol_version": 1001, "little_endian": True, "type_sizes": {"short": 2, "int": 4, "long": 4}}
+    with open(path, "wb") as file:
+        for header in (0x1950A86A20F9469CFC6C, 1001, sys_info):
+            file.write(pickle.dumps(header, protocol=2))
+        file.write(body)
+        keys = [key for key, _ in writer.storages.values()]
+        file.write(pickle.dumps(keys, protocol=2))
+        for key, storage in writer.storages.values():
+            file.write(struct.pack("<q", storage.size) + storage.astype(storage.dtype.newbyteorder("<")).tobytes())
     return Path(path)
 
 

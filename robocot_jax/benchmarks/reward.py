@@ -24,12 +24,18 @@ import numpy as np
 
 ENCODERS = ("default", "clip", "s3d")
 NATIVE_SIZE = {"default": 64, "clip": 224, "s3d": 224}
+DEFAULT_BATCHES = {
+    "default": {"gpu": [256, 1024, 4096, 16384], "cpu": [4, 16]},
+    "clip": {"gpu": [64, 256, 1024, 4096], "cpu": [2]},
+    "s3d": {"gpu": [8, 32, 64], "cpu": [1]},
+}
 
 
 def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--encoder", choices=ENCODERS, default="default")
     parser.add_argument("--batch", type=int, nargs="+", default=None,
-                        help="windows per call (default: 256 1024 4096 16384 on GPU, 4 16 on CPU; CLIP/S3D / 8)")
+                        help="windows (or episodes) per call; default per encoder: " + "; ".join(
+                            f"{k} {v['gpu']} on GPU, {v['cpu']} on CPU" for k, v in DEFAULT_BATCHES.items()))
     parser.add_argument("--dtype", choices=("bf16", "fp32"), default="bf16")
     parser.add_argument("--size", type=int, default=None, help="frame H = W fed in (default: the encoder's own)")
     parser.add_argument("--num-frames", type=int, default=None, help="s3d/default: frames per window override")
@@ -123,10 +129,7 @@ def run(args: argparse.Namespace) -> int:
 
     enable_compilation_cache()
     on_gpu = jax.default_backend() == "gpu"
-    heavy = args.encoder != "default"
-    batches = args.batch or ([256, 1024, 4096, 16384] if on_gpu else [4, 16])
-    if args.batch is None and heavy:
-        batches = [max(1, b // 8) for b in batches]
+    batches = args.batch or DEFAULT_BATCHES[args.encoder]["gpu" if on_gpu else "cpu"]
     if min(batches) < 1 or args.iters < 1:
         raise SystemExit(f"--batch values and --iters must be >= 1; got {batches}, {args.iters}")
     try:

@@ -63,6 +63,15 @@ def _encoder_judge_cfg(args) -> dict:
     return {"encoder": encoder, "params": params, "threshold": args.threshold}
 
 
+def _reference_frames(source, args) -> dict:
+    """A successful expert's final frame (seed far from the evaluated ones) as the vlm judge's example."""
+    for seed in range(10**6 + args.seed, 10**6 + args.seed + 5):
+        episode = source.rollout(args.task, "expert", seed)
+        if episode.success:
+            return {args.task: episode.final_frame}
+    raise ValueError(f"--reference: the {args.task!r} expert did not succeed in 5 tries; run without --reference")
+
+
 def _judge_eval(args) -> int:
     setup_rendering()
     from robocot_jax.planner.judge_eval import evaluate_judge, parse_mix
@@ -72,13 +81,14 @@ def _judge_eval(args) -> int:
     if args.judge == "encoder":
         enable_compilation_cache()
         cfg = _encoder_judge_cfg(args)
-    elif args.judge == "vlm":
-        cfg = {"client": _vlm_client(args), "fallback": None if args.fallback == "none" else args.fallback}
-    else:
-        cfg = {}
-    judge = make_judge(args.judge, **cfg)
     source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps,
                                rotate_180=args.rotate_180)
+    if args.judge == "vlm":
+        cfg = {"client": _vlm_client(args), "fallback": None if args.fallback == "none" else args.fallback,
+               "reference_frames": _reference_frames(source, args) if args.reference else None}
+    elif args.judge == "gt":
+        cfg = {}
+    judge = make_judge(args.judge, **cfg)
     report = evaluate_judge(judge, source, args.task, episodes=args.episodes, mix=parse_mix(args.mix), seed=args.seed)
     source.close()
     getattr(judge, "close", lambda: None)()
@@ -110,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--size", type=int, default=128, help="final frame height = width")
     ev.add_argument("--rotate-180", action="store_true", help="turn the (upside-down) corner-camera frames upright")
     ev.add_argument("--max-steps", type=int, help="episode length (default: the env's 500)")
+    ev.add_argument("--reference", action="store_true",
+                    help="vlm judge: show a successful expert frame first, as the paper's prompt does")
     ev.add_argument("--fallback", choices=("gt", "none"), default="gt", help="vlm judge's fallback on API failure")
     ev.add_argument("--encoder", default="default", help="encoder judge: a name in robocot_jax.encoders.ENCODERS")
     ev.add_argument("--checkpoint", help="encoder judge: folder with the encoder's pretrained weights")

@@ -10,6 +10,7 @@ some episodes fail) and "random" (uniform actions).
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Protocol
 
 import numpy as np
@@ -95,6 +96,16 @@ class MetaWorldRollouts:
         expert = expert_policy(task) if policy != "random" else None
         obs, _ = env.reset()
         horizon = min(self.max_steps or env.max_path_length, env.max_path_length)
+        with warnings.catch_warnings():
+            # The drawer expert's gain of 50 is by design; MetaWorld warns about it on every call site.
+            warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning)
+            success, ever = self._run(env, expert, policy, obs, horizon, rng)
+        frame = env.render()
+        frame = np.ascontiguousarray(frame[::-1, ::-1] if self.rotate_180 else frame, dtype=np.uint8)
+        return Episode(task, policy, seed, frame, success, ever, env.curr_path_length)
+
+    def _run(self, env, expert, policy: str, obs, horizon: int, rng) -> tuple[bool, bool]:
+        """Step one episode; returns (success at the final step, success at any step)."""
         success = ever = False
         for _ in range(horizon):
             if expert is None:
@@ -108,9 +119,7 @@ class MetaWorldRollouts:
             ever = ever or success
             if terminated or truncated:
                 break
-        frame = env.render()
-        frame = np.ascontiguousarray(frame[::-1, ::-1] if self.rotate_180 else frame, dtype=np.uint8)
-        return Episode(task, policy, seed, frame, success, ever, env.curr_path_length)
+        return success, ever
 
     def close(self) -> None:
         for env in self._envs.values():

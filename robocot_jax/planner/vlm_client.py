@@ -184,6 +184,9 @@ class VLMClient:
         raise AssertionError("unreachable")
 
     def _post_once(self, payload: bytes) -> str:
+        if not self.config.api_key and self.config.base_url.startswith(DEFAULT_BASE_URL):
+            raise VLMError(f"{self._url} needs an API key: set ROBOCOT_VLM_API_KEY or OPENAI_API_KEY "
+                           "(or point ROBOCOT_VLM_BASE_URL at a local server); got none")
         headers = {"Content-Type": "application/json"}
         if self.config.api_key:
             headers["Authorization"] = f"Bearer {self.config.api_key}"

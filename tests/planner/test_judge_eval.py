@@ -120,10 +120,15 @@ def test_cli_judge_eval_prints_table_and_json(source, episodes, vlm_server, vlm_
     table = capsys.readouterr().out
     assert "judge=gt" in table and "precision" in table and "1.000" in table
     assert json.loads(out.read_text())["overall"]["recall"] == 1.0
+    vlm_args = ["judge-eval", "--task", TASK, "--judge", "vlm", "--episodes", "4", "--mix", "expert=1,random=1",
+                "--base-url", vlm_server.base_url, "--max-retries", "0", "--requests-per-minute", "0"]
     vlm_server.rule = lambda request: Reply(status=500, raw=b"down")  # API failing: falls back to gt
-    assert main(["judge-eval", "--task", TASK, "--judge", "vlm", "--episodes", "4", "--mix", "expert=1,random=1",
-                 "--base-url", vlm_server.base_url, "--max-retries", "0", "--requests-per-minute", "0"]) == 0
-    assert "judge=vlm" in capsys.readouterr().out
+    assert main(vlm_args) == 0
+    assert "judge=vlm" in capsys.readouterr().out and len(vlm_server.requests) == 4
+    vlm_server.rule = lambda request: Reply("1")
+    assert main([*vlm_args, "--reference", "--fallback", "none", "--json", str(out)]) == 0
+    assert all(len(request.images()) == 2 for request in vlm_server.requests[4:])  # example frame + judged frame
+    assert json.loads(out.read_text())["overall"]["fp"] == 2  # "always 1" calls both random episodes successes
 
 
 @pytest.mark.slow

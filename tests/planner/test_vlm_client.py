@@ -8,7 +8,7 @@ import pytest
 from planner_testkit import TEST_KEY, Reply
 
 from robocot_jax.planner.vlm_client import (
-    VLMAnswerError, VLMConfig, VLMError, VLMHTTPError, image_digest, user_message,
+    VLMAnswerError, VLMClient, VLMConfig, VLMError, VLMHTTPError, image_digest, user_message,
 )
 
 pytestmark = pytest.mark.timeout(120)  # every loop and server here is bounded; this is a backstop
@@ -114,6 +114,12 @@ def test_api_key_never_in_logs_errors_or_repr(vlm_server, caplog):
              repr(client), repr(client.config)]
     assert "retry 1/1" in caplog.text and "***" in str(info.value)
     assert all(TEST_KEY not in text for text in texts)
+
+
+def test_hosted_default_endpoint_needs_a_key():
+    client = VLMClient(VLMConfig(api_key=""))
+    with pytest.raises(VLMError, match="needs an API key: set ROBOCOT_VLM_API_KEY or OPENAI_API_KEY"):
+        client.chat([user_message("x")])  # refused before any network access
 
 
 def test_config_from_env_and_bad_values(monkeypatch):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import pickle
 import sys
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -47,7 +48,8 @@ def state_dict_to_variables(state_dict: Mapping[str, np.ndarray], expected: Mapp
     by_key = {key: (path, shape, to_flax) for path, (key, shape, to_flax) in layouts.items()}
     given = {k: v for k, v in state_dict.items() if not k.endswith(IGNORED_SUFFIXES)}
     check_keys({k: shape for k, (_, shape, _) in by_key.items()}, {k: tuple(v.shape) for k, v in given.items()}, what=source)
-    flat = {path: np.ascontiguousarray(to_flax(np.asarray(given[key])).astype(np.float32)) for key, (path, _, to_flax) in by_key.items()}
+    flat = {path: np.ascontiguousarray(to_flax(np.asarray(given[key])).astype(np.float32))
+            for key, (path, _, to_flax) in by_key.items()}
     return unflatten_params(flat)
 
 
@@ -87,7 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     s3d.add_argument("--dict", required=True, dest="dictionary", help="word list s3d_dict.npy")
     s3d.add_argument("--out", required=True, help="output folder")
     args = parser.parse_args(argv)
-    out = convert_s3d(args.weights, args.dictionary, args.out)
+    try:
+        out = convert_s3d(args.weights, args.dictionary, args.out)
+    except (OSError, ValueError, pickle.UnpicklingError) as err:  # bad input: one clear line, exit 2
+        print(f"convert {args.encoder}: error: {err}", file=sys.stderr)
+        return 2
     print(f"wrote {out}")
     return 0
 

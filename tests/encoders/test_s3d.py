@@ -144,6 +144,16 @@ def test_key_check_lists_every_missing_extra_and_misshaped_key(unfused):
     assert "fc.weight: expected (512, 1024), got (3, 1024)" in message
 
 
+def test_converter_cli_reports_bad_input(tmp_path, capsys):
+    write_torch_zip(tmp_path / "w.pth", {"state_dict": {"fc.weight": np.zeros((512, 1024), np.float32)}})
+    np.save(tmp_path / "d.npy", np.array(["a"]))
+    args = ["s3d", "--weights", str(tmp_path / "w.pth"), "--dict", str(tmp_path / "d.npy"), "--out", str(tmp_path / "o")]
+    assert convert_main(args) == 2
+    assert "missing keys (" in capsys.readouterr().err and not (tmp_path / "o").exists()
+    args[2] = str(tmp_path / "absent.pth")
+    assert convert_main(args) == 2
+
+
 def test_converter_round_trip_and_registry(converted, unfused):
     meta = json.loads((converted / "config.json").read_text())
     assert meta["encoder"] == "s3d" and meta["config"]["vocab_size"] == TINY.vocab_size

@@ -44,7 +44,8 @@ def _video_parity(reference, batch: int, frames: int, size: int) -> float:
     video = np.random.default_rng(frames + size).integers(0, 256, (batch, frames, size, size, 3), dtype=np.uint8)
     with torch.no_grad():
         want = model(torch.from_numpy(video).float().div(255.0).permute(0, 4, 1, 2, 3)).numpy()
-    got = np.asarray(jax.jit(encoder.encode_video)(params, jnp.asarray(video)))
+    with jax.default_matmul_precision("highest"):  # true fp32 on GPUs too (their default is TF32)
+        got = np.asarray(jax.jit(encoder.encode_video)(params, jnp.asarray(video)))
     return _relative_error(got, want)
 
 
@@ -79,7 +80,8 @@ def test_text_embedding_parity_fp32(reference):
     tokens = encoder.tokenize(["W1 w2 w3", "w10 unknown w58 w5 w1 w1", "", " ".join(f"w{i}" for i in range(20))])
     with torch.no_grad():
         want = model.text_module(torch.from_numpy(tokens).long()).numpy()
-    got = np.asarray(jax.jit(encoder.encode_text)(params, jnp.asarray(tokens)))
+    with jax.default_matmul_precision("highest"):
+        got = np.asarray(jax.jit(encoder.encode_text)(params, jnp.asarray(tokens)))
     assert _relative_error(got, want) <= 1e-4
 
 

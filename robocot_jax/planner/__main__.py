@@ -78,20 +78,23 @@ def _judge_eval(args) -> int:
     from robocot_jax.planner.judges import make_judge
     from robocot_jax.planner.rollouts import MetaWorldRollouts
 
-    if args.judge == "encoder":
-        enable_compilation_cache()
-        cfg = _encoder_judge_cfg(args)
     source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps,
                                rotate_180=args.rotate_180)
-    if args.judge == "vlm":
-        cfg = {"client": _vlm_client(args), "fallback": None if args.fallback == "none" else args.fallback,
-               "reference_frames": _reference_frames(source, args) if args.reference else None}
-    elif args.judge == "gt":
-        cfg = {}
-    judge = make_judge(args.judge, **cfg)
-    report = evaluate_judge(judge, source, args.task, episodes=args.episodes, mix=parse_mix(args.mix), seed=args.seed)
-    source.close()
-    getattr(judge, "close", lambda: None)()
+    try:
+        if args.judge == "encoder":
+            enable_compilation_cache()
+            cfg = _encoder_judge_cfg(args)
+        elif args.judge == "vlm":
+            cfg = {"client": _vlm_client(args), "fallback": None if args.fallback == "none" else args.fallback,
+                   "reference_frames": _reference_frames(source, args) if args.reference else None}
+        else:
+            cfg = {}
+        judge = make_judge(args.judge, **cfg)
+        report = evaluate_judge(judge, source, args.task, episodes=args.episodes, mix=parse_mix(args.mix),
+                                seed=args.seed)
+        getattr(judge, "close", lambda: None)()
+    finally:
+        source.close()
     print(report.table())
     if args.json:
         _write(json.dumps(report.to_dict(), indent=1), args.json)

@@ -23,7 +23,8 @@ from robocot_jax.planner.vlm_client import VLMAnswerError
 from robocot_jax.utils.jax_setup import cache_dir
 
 _SECTION_RE = re.compile(
-    r"^\W*(?P<name>sub[\s-]?goals?|failures?(?:\s+cases?|\s+prompts?)?|success(?:\s+description)?)\W*?:(?P<rest>.*)$",
+    r"^\W*(?P<name>sub[\s-]?goals?|failures?(?:\s+cases?|\s+prompts?)?|success(?:\s+description)?)"
+    r"(?:\s*\([^)]*\))?\W*?:(?P<rest>.*)$",  # an optional "(in order)" remark, then the colon
     re.IGNORECASE,
 )
 _ITEM_RE = re.compile(r"^\s*(?:\d+\s*[.):]|[-*\u2022])\s+(?P<text>.+)$")

@@ -15,7 +15,7 @@ from robocot_jax.planner.vlm_client import VLMAnswerError
 
 GOOD = """Here is the robot chain-of-thought for the drawer.
 ```
-**SUBGOALS:**
+**Sub-goals (in order):**
 1) The robot hand moves towards the drawer handle.
 2. the robot hand hooks the drawer handle
 - the robot hand pulls the drawer handle back

@@ -43,8 +43,14 @@ def _write(text: str, out: str | None) -> None:
 
 
 def _decompose(args) -> int:
-    from robocot_jax.planner.decompose import decompose, load_image
+    from robocot_jax.planner.decompose import decompose, decompose_library, load_image
 
+    if args.task == "all":
+        if args.backend != "vlm" or args.image or not args.out:
+            raise ValueError("--task all builds a VLM library: it needs --backend vlm and --out FILE, "
+                             f"and takes no --image; got backend={args.backend!r}, out={args.out!r}")
+        _write(json.dumps(decompose_library(client=_vlm_client(args)), indent=1), args.out)
+        return 0
     image = load_image(args.image) if args.image else None
     client = _vlm_client(args) if args.backend == "vlm" else None
     prompts = decompose(args.task, backend=args.backend, image=image, instruction=args.instruction, client=client)
@@ -107,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log retries, cache hits and fallbacks")
     sub = parser.add_subparsers(dest="command", required=True)
     dec = sub.add_parser("decompose", help="print or write a task's prompt set")
-    dec.add_argument("--task", required=True, help="MetaWorld v3 task, e.g. drawer-open-v3")
+    dec.add_argument("--task", required=True,
+                     help="MetaWorld v3 task, e.g. drawer-open-v3; 'all' writes a whole VLM-made library to --out")
     dec.add_argument("--backend", choices=("library", "vlm"), default="library")
     dec.add_argument("--image", help="scene image (PNG/JPEG) sent to the vlm backend")
     dec.add_argument("--instruction", help="coarse instruction for the vlm backend (default: the library's)")

@@ -14,7 +14,7 @@ import logging
 import numpy as np
 
 from robocot_jax.planner.answers import AnswerCache, parse_decomposition, text_digest
-from robocot_jax.planner.library import PromptSet, get_prompts, read_template
+from robocot_jax.planner.library import SCHEMA_VERSION, PromptSet, get_prompts, load_library, read_template
 from robocot_jax.planner.vlm_client import VLMClient, image_digest, user_message
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,23 @@ def decompose(
     prompts = parse_decomposition(answer, task=task, instruction=instruction, source=source)
     cache.put(fields, answer)  # only answers that parse are kept
     return prompts
+
+
+def decompose_library(*, client: VLMClient | None = None, cache: AnswerCache | None = None,
+                      template: str = DECOMPOSE_TEMPLATE) -> dict:
+    """A whole library document (same schema as `library.json`) with every task decomposed by the VLM.
+
+    Load it with `load_library(path)`; each entry's `source` is `vlm:<model>`."""
+    library = load_library()
+    entries = {}
+    for task in library.tasks:
+        prompts = decompose(task, backend="vlm", client=client, cache=cache, template=template).to_dict()
+        prompts.pop("task")
+        entries[task] = prompts
+    return {"schema_version": SCHEMA_VERSION,
+            "about": f"RoboCoT prompt library produced by a VLM from templates/{template} "
+                     "(robocot_jax.planner decompose --task all --backend vlm)",
+            "template": f"templates/{template}", "paper_tasks": list(library.paper_tasks), "tasks": entries}
 
 
 def load_image(path: str) -> np.ndarray:

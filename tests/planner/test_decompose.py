@@ -10,7 +10,7 @@ from planner_testkit import TEST_KEY, Reply
 from robocot_jax.planner.__main__ import main
 from robocot_jax.planner.answers import AnswerCache, parse_decomposition
 from robocot_jax.planner.decompose import decompose
-from robocot_jax.planner.library import get_prompts
+from robocot_jax.planner.library import get_prompts, load_library
 from robocot_jax.planner.vlm_client import VLMAnswerError
 
 GOOD = """Here is the robot chain-of-thought for the drawer.
@@ -97,3 +97,16 @@ def test_cli_decompose_library_and_vlm(vlm_server, vlm_cache_root, tmp_path, cap
     assert main(["decompose", "--task", "drawer-open-v3", "--image", str(tmp_path / "missing.png"),
                  "--backend", "vlm"]) == 2
     assert "--image must be a readable PNG or JPEG file" in capsys.readouterr().err
+
+
+def test_cli_builds_a_whole_vlm_library_that_loads(vlm_server, vlm_cache_root, tmp_path, capsys):
+    vlm_server.rule = lambda request: Reply(GOOD)
+    out = tmp_path / "library_vlm.json"
+    args = ["decompose", "--task", "all", "--backend", "vlm", "--base-url", vlm_server.base_url, "--model", "m2",
+            "--requests-per-minute", "0"]
+    assert main(args) == 2 and "needs --backend vlm and --out FILE" in capsys.readouterr().err
+    assert main([*args, "--out", str(out)]) == 0
+    library = load_library(out)
+    assert library.tasks == load_library().tasks and len(vlm_server.requests) == 50
+    assert {library.get(t).source for t in library.tasks} == {"vlm:m2"}
+    assert library.get("soccer-v3").instruction == get_prompts("soccer-v3").instruction

@@ -9,7 +9,7 @@ from __future__ import annotations
 import mujoco
 from mujoco import mjx
 
-BACKENDS = ("jax",)
+BACKENDS = ("jax", "warp")  # warp: MJX-Warp on a CUDA GPU, see physics_warp.py
 
 
 def check_backend(backend: str) -> str:
@@ -21,12 +21,20 @@ def check_backend(backend: str) -> str:
 
 def put_model(mj_model: mujoco.MjModel, backend: str = "jax") -> mjx.Model:
     """Copy a compiled MjModel onto the default device as an mjx.Model."""
-    return mjx.put_model(mj_model, impl=check_backend(backend))
+    if check_backend(backend) == "warp":
+        from robocot_jax.envs import physics_warp
+
+        return physics_warp.put_model(mj_model)
+    return mjx.put_model(mj_model, impl=backend)
 
 
 def make_data(mj_model: mujoco.MjModel, backend: str = "jax") -> mjx.Data:
     """A zero-state mjx.Data for `mj_model` (the env overwrites qpos/qvel/mocap at reset)."""
-    return mjx.make_data(mj_model, impl=check_backend(backend))
+    if check_backend(backend) == "warp":
+        from robocot_jax.envs import physics_warp
+
+        return physics_warp.make_data(mj_model)
+    return mjx.make_data(mj_model, impl=backend)
 
 
 def step(model: mjx.Model, data: mjx.Data) -> mjx.Data:

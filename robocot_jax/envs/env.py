@@ -185,8 +185,9 @@ class MetaWorldEnv:
         return state.replace(data=data, obs=obs, reward=jnp.asarray(reward, jnp.float32), done=truncation,
                              truncation=truncation, success=task_info["success"], metrics=metrics, info=info)
 
-    def sim_state(self, state: State) -> dict[str, np.ndarray]:
-        """Host copies of what the visual model needs (leading batch axes kept): qpos, qvel, mocap, body/site pos."""
-        return {"qpos": np.asarray(state.data.qpos), "qvel": np.asarray(state.data.qvel),
-                "mocap_pos": np.asarray(state.data.mocap_pos), "mocap_quat": np.asarray(state.data.mocap_quat),
-                "body_pos": np.asarray(state.info["body_pos"]), "site_pos": np.asarray(state.info["site_pos"])}
+    def sim_state(self, state: State) -> dict[str, jax.Array]:
+        """What the visual model needs to draw `state` (jit-safe; leading batch/time axes kept):
+        qpos, qvel, mocap_pos, mocap_quat and the reset-time body/site positions. See `envs.render`."""
+        return {"qpos": state.data.qpos, "qvel": state.data.qvel, "mocap_pos": state.data.mocap_pos,
+                "mocap_quat": state.data.mocap_quat, "body_pos": state.info["body_pos"],
+                "site_pos": state.info["site_pos"]}

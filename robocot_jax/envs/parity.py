@@ -1,8 +1,8 @@
 """Parity measurements of our MJX env against MetaWorld (the installed package is the reference).
 
-All functions take the same random vectors for both sides and run our env batched (one compile per
-env and batch size): expert success, reset-observation error, hand tracking under random actions,
-rendered-frame difference.
+All functions take the same random vectors for both sides and run our env in fixed chunks of CHUNK
+episodes (one compile per env, shared by the tests and the CLI through the persistent compilation
+cache): expert success, reset-observation error, hand tracking under random actions, rendered frames.
 """
 
 from __future__ import annotations
@@ -16,6 +16,16 @@ import numpy as np
 
 from robocot_jax.envs import reference
 
+CHUNK = 4  # episodes per batched call
+
+
+def _chunks(rand_vecs: np.ndarray):
+    """(start, padded chunk [CHUNK, d], valid count) over `rand_vecs`, padding with the last vector."""
+    for start in range(0, len(rand_vecs), CHUNK):
+        part = rand_vecs[start:start + CHUNK]
+        pad = np.repeat(part[-1:], CHUNK - len(part), axis=0)
+        yield start, np.concatenate([part, pad]), len(part)
+
 
 @functools.lru_cache(maxsize=None)
 def _batched(env: Any):
@@ -23,6 +33,14 @@ def _batched(env: Any):
 
 
 def run_policy(env: Any, rand_vecs: np.ndarray, policy, steps: int) -> dict[str, np.ndarray]:
+    """`_run_chunk` over CHUNK-sized pieces of `rand_vecs`; `policy(i, t, obs)` gets the global episode index."""
+    parts = [_run_chunk(env, vecs, lambda i, t, o, s=start: policy(s + i, t, o) if s + i < len(rand_vecs)
+                        else np.zeros(4, np.float32), steps) | {"valid": valid}
+             for start, vecs, valid in _chunks(np.asarray(rand_vecs))]
+    return {k: np.concatenate([p[k][:p["valid"]] for p in parts]) for k in ("first_success", "hand", "reward")}
+
+
+def _run_chunk(env: Any, rand_vecs: np.ndarray, policy, steps: int) -> dict[str, np.ndarray]:
     """Drive our env from `rand_vecs` [N, d] with a numpy policy (obs [39] -> action [4]) for `steps`.
 
     Returns per-episode `first_success` (env step of the first success, -1 if none), the hand
@@ -55,7 +73,8 @@ def expert_success(env: Any, ref_env: Any, rand_vecs: np.ndarray, steps: int = 5
 def reset_obs_error(env: Any, ref_env: Any, rand_vecs: np.ndarray) -> float:
     """Max |our reset obs - MetaWorld's| over episodes and the 39 entries."""
     reset, _ = _batched(env)
-    ours = np.asarray(reset(jnp.asarray(rand_vecs, jnp.float32)).obs)
+    ours = np.concatenate([np.asarray(reset(jnp.asarray(vecs, jnp.float32)).obs)[:valid]
+                           for _, vecs, valid in _chunks(np.asarray(rand_vecs))])
     theirs = np.stack([reference.reset_reference(ref_env, v) for v in rand_vecs])
     return float(np.abs(ours - theirs).max())
 
@@ -85,9 +104,9 @@ def render_error(env: Any, rand_vec: np.ndarray, camera: str = "corner2", size: 
     theirs = np.asarray(ref_env.render())
     ref_env.close()
     reset, _ = _batched(env)
-    state = reset(jnp.asarray(rand_vec, jnp.float32)[None])
+    state = reset(jnp.asarray(np.repeat(np.asarray(rand_vec)[None], CHUNK, axis=0), jnp.float32))
     renderer = BatchRenderer(env, size=size, camera=camera, threads=1)
-    ours = renderer.render(env.sim_state(state))[0]
+    ours = renderer.render(jax.tree.map(lambda x: x[:1], env.sim_state(state)))[0]
     renderer.close()
     return {"mean_abs_diff": float(np.abs(ours.astype(np.float32) - theirs.astype(np.float32)).mean()),
             "ours": ours, "metaworld": theirs}

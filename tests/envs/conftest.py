@@ -5,9 +5,9 @@ import functools
 import pytest
 
 from robocot_jax import envs
-from robocot_jax.envs import reference
+from robocot_jax.envs import parity, reference
 
-BATCH = 4  # episodes per parity batch: one compile per task serves every test below
+BATCH = parity.CHUNK  # one compiled batch size per task serves every test and envs.check
 
 
 @functools.lru_cache(maxsize=None)

@@ -54,3 +54,11 @@ def test_expert_succeeds_in_our_env(task_pair, name, steps):
     theirs = [reference.run_reference_expert(ref, v, steps)[1] for v in vecs]
     print(f"{name}: expert first-success steps ours {first.tolist()} metaworld {theirs}")
     assert np.mean(first > 0) >= 0.75  # 3 of 4 here; the 20-episode >= 0.9 check is envs.check / slow test
+
+
+@pytest.mark.slow
+def test_full_parity_check_paper_tasks():
+    """The issue's check: 20 seeded expert episodes per registered paper task, >= 0.9 in our env."""
+    from robocot_jax.envs.check import main
+
+    assert main(["--tasks", "paper10", "--episodes", "20", "--render", "--json"]) == 0

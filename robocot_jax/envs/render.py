@@ -93,7 +93,27 @@ def _renderer(env: Any, size: tuple[int, int], camera: str) -> BatchRenderer:
     return BatchRenderer(env, size, camera)
 
 
-def render(env: Any, states_or_arrays: Any, camera: str = "corner2", size: tuple[int, int] = (480, 480)) -> np.ndarray:
-    """Frames uint8 [*lead, H, W, 3] for env `State`s (batched or stacked over time) or `env.sim_state` dicts."""
+FAST_BACKENDS = ("multiprocess", "warp")  # robocot_jax.envs.render_backends
+
+
+@functools.lru_cache(maxsize=8)
+def _fast_renderer(env: Any, size: tuple[int, int], camera: str, backend: str, count: int):
+    from robocot_jax.envs.render_backends import renderer_for_env
+
+    return renderer_for_env(env, backend, camera, size, capacity=count)
+
+
+def render(env: Any, states_or_arrays: Any, camera: str = "corner2", size: tuple[int, int] = (480, 480),
+           backend: str = "threads") -> np.ndarray:
+    """Frames uint8 [*lead, H, W, 3] for env `State`s (batched or stacked over time) or `env.sim_state` dicts.
+
+    backend: "threads" (this module's thread pool) or one of FAST_BACKENDS from `render_backends`.
+    """
     sim = states_or_arrays if isinstance(states_or_arrays, dict) else env.sim_state(states_or_arrays)
-    return _renderer(env, (int(size[0]), int(size[1])), camera).render(sim)
+    size = (int(size[0]), int(size[1]))
+    if backend in FAST_BACKENDS:
+        count = int(np.prod(np.shape(sim["qpos"])[:-1]))
+        return _fast_renderer(env, size, camera, backend, count).render(sim)
+    if backend != "threads":
+        raise ValueError(f"render backend {backend!r} is not supported; choose 'threads' or one of {FAST_BACKENDS}")
+    return _renderer(env, size, camera).render(sim)

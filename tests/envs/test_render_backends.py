@@ -176,3 +176,19 @@ def test_warp_mjx_path_matches_mujoco_warp_path_and_fuses_into_jit(drawer):
         means = np.asarray(rollout_piece(SimStates(*(jnp.asarray(x, jnp.float32) for x in states))))
     assert mean_abs_diff(frames_fused, frames_direct) < 1.0
     np.testing.assert_allclose(means, frames_fused.astype(np.float32).mean(axis=(1, 2, 3)), atol=1e-3)
+
+
+def test_render_bridge_hook_uses_fast_backend(drawer):
+    """`robocot_jax.envs.render.render(..., backend="multiprocess")` gives the thread-pool bridge's frames."""
+    from robocot_jax import envs
+    from robocot_jax.envs import render as bridge
+
+    env = envs.make("drawer-open-v3")
+    _, states = drawer
+    sim = dict(zip(SimStates._fields, (x[:2] for x in states)))
+    threads = bridge.render(env, sim, size=SIZE)
+    fast = bridge.render(env, sim, size=SIZE, backend="multiprocess")
+    bridge._fast_renderer(env, SIZE, "corner2", "multiprocess", 2).close()
+    np.testing.assert_array_equal(fast, threads)
+    with pytest.raises(ValueError, match="render backend 'gl'"):
+        bridge.render(env, sim, size=SIZE, backend="gl")

@@ -1,0 +1,234 @@
+"""Caption corpus: rendered MetaWorld clips captioned from state, for pretraining the default encoder.
+
+    python -m robocot_jax.encoders.corpus --tasks heldout --out DIR [--episodes N] [--size 64] [--frames 16]
+        [--seed S] [--workers K]
+
+Per task and per repetition it rolls out every behaviour in `EPISODE_KINDS` (expert, noisy expert, random,
+failures), renders frames at `--size` from the task cameras (repetition r uses camera r mod 3, the same for
+every kind, so the camera says nothing about the kind), cuts windows of `--frames` frames every
+`--window-stride` frames and captions each from the state (`corpus_captions.window_kind`).
+
+Layout of DIR: `episodes/<task>/<kind>_<rep>.npz` (uint8 frames + state traces), `index.jsonl` (one row per
+window: task, family, kind, episode file, start, caption, caption kind, all wordings, success, dense reward),
+`meta.json` (arguments and renderer).  Deterministic given `--seed`, whatever `--workers`.  Rerunning into
+the same DIR reuses the complete episodes already there (an interrupted or enlarged build resumes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import multiprocessing
+import sys
+import time
+import zipfile
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from robocot_jax.encoders.corpus_captions import caption_tasks, vocabulary, window_kind
+from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, Episode, episode_seed,
+                                                 make_policy, make_source, rollout, window_starts)
+
+SPLITS = ("heldout", "all")
+INDEX_FILE, META_FILE = "index.jsonl", "meta.json"
+
+
+def paper_tasks() -> tuple[str, ...]:
+    from robocot_jax.envs.tasks import PAPER10
+
+    return PAPER10
+
+
+def resolve_tasks(spec: str) -> tuple[str, ...]:
+    """'heldout' (the 40 non-paper tasks) | 'all' (50) | 'paper10' | 'name,name,...'."""
+    known = caption_tasks()
+    if spec == "all":
+        return known
+    if spec == "paper10":
+        return paper_tasks()
+    if spec == "heldout":
+        return tuple(t for t in known if t not in paper_tasks())
+    names = tuple(t.strip() for t in spec.split(",") if t.strip())
+    bad = [t for t in names if t not in known]
+    if bad or not names:
+        raise ValueError(f"--tasks must be heldout, all, paper10 or a comma list of tasks from {sorted(known)}; "
+                         f"got unknown {bad or spec!r}")
+    return names
+
+
+@dataclasses.dataclass(frozen=True)
+class CorpusConfig:
+    """How the corpus is rolled out and cut (defaults: encoder resolution 64, 16-frame clips)."""
+
+    episodes: int = 2  # repetitions per behaviour kind
+    size: int = 64
+    frames: int = 16  # frames per window (clip)
+    window_stride: int = 8
+    frame_every: int = 2  # env steps per frame (the trainer's action repeat)
+    steps: int = 160  # env steps per episode
+    seed: int = 0
+    source: str = "metaworld"
+    kinds: tuple[str, ...] = EPISODE_KINDS
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "size", "frames", "window_stride", "frame_every", "steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"CorpusConfig.{name} must be >= 1; got {getattr(self, name)}")
+        bad = [k for k in self.kinds if k not in EPISODE_KINDS]
+        if bad:
+            raise ValueError(f"episode kinds must be from {EPISODE_KINDS}; got {bad}")
+        if self.steps // self.frame_every + 1 < self.frames:
+            raise ValueError(f"steps={self.steps} at frame_every={self.frame_every} gives "
+                             f"{self.steps // self.frame_every + 1} frames, fewer than frames={self.frames}")
+
+
+def caption_rows(task: str, episode: Any, cfg: CorpusConfig, *, kind: str, rel_file: str, camera: str) -> list[dict]:
+    """One index row per window of `episode`, captioned from its state traces."""
+    vocab = vocabulary(task)
+    rows = []
+    for start in window_starts(len(episode.frames), cfg.frames, cfg.window_stride):
+        sl = slice(start, start + cfg.frames)
+        caption_kind = window_kind(episode.hand[sl], episode.obj[sl], episode.gripper[sl],
+                                   episode.obj_to_target[sl], episode.success[sl])
+        wordings = vocab.captions(caption_kind)
+        rows.append({"task": task, "family": vocab.family, "kind": kind, "camera": camera, "file": rel_file,
+                     "start": start, "frames": cfg.frames, "caption": wordings[0], "caption_kind": caption_kind,
+                     "captions": list(wordings), "success": bool(episode.success[sl][-1] > 0),
+                     "dense_reward": float(np.mean(episode.reward[sl]))})
+    return rows
+
+
+def build_task(task: str, out: str, cfg: CorpusConfig) -> list[dict]:
+    """Roll out, store and caption every episode of one task (one worker's job)."""
+    rows: list[dict] = []
+    sources: dict[str, Any] = {}
+    try:
+        for rep in range(cfg.episodes):
+            camera = CAMERAS[rep % len(CAMERAS)]
+            if camera not in sources:
+                sources[camera] = make_source(cfg.source, task, cfg.size, camera)
+            for kind_index, kind in enumerate(cfg.kinds):
+                rel = f"episodes/{task}/{kind}_{rep:03d}.npz"
+                episode = _stored_episode(Path(out) / rel, cfg)
+                if episode is None:
+                    seed = episode_seed(cfg.seed, task, rep * len(EPISODE_KINDS) + EPISODE_KINDS.index(kind))
+                    policy = make_policy(kind, task, np.random.default_rng(seed))
+                    episode = rollout(sources[camera], policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every)
+                    (Path(out) / rel).parent.mkdir(parents=True, exist_ok=True)
+                    np.savez(Path(out) / f"{rel}.tmp.npz", **dataclasses.asdict(episode))
+                    (Path(out) / f"{rel}.tmp.npz").rename(Path(out) / rel)  # never leave a half-written episode
+                rows += caption_rows(task, episode, cfg, kind=kind, rel_file=rel, camera=camera)
+    finally:
+        for source in sources.values():
+            source.close()
+    return rows
+
+
+def _stored_episode(path: Path, cfg: CorpusConfig) -> Episode | None:
+    """A complete episode already on disk with this config's frame count and size (a resumed build), else None."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path) as data:
+            stored = Episode(**{f.name: data[f.name] for f in dataclasses.fields(Episode)})
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):  # a file cut short by a killed build
+        return None
+    expected = (cfg.steps // cfg.frame_every + 1, cfg.size, cfg.size, 3)
+    return stored if stored.frames.shape == expected else None
+
+
+def _build_task_star(job: tuple[str, str, CorpusConfig]) -> list[dict]:
+    from robocot_jax.utils.jax_setup import setup_rendering
+
+    setup_rendering()
+    return build_task(*job)
+
+
+def build_corpus(tasks: Sequence[str], out: str | Path, cfg: CorpusConfig, *, workers: int = 1,
+                 progress: bool = True) -> Path:
+    """Build the corpus for `tasks` into `out`; returns the index path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(task, str(out), cfg) for task in tasks]
+    t0 = time.time()
+    if workers > 1:
+        with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            results = list(_progress(pool.imap(_build_task_star, jobs), len(jobs), progress))
+    else:
+        results = list(_progress(map(_build_task_star, jobs), len(jobs), progress))
+    rows = [row for task_rows in results for row in task_rows]
+    write_index(out, rows)
+    meta = {"tasks": list(tasks), "config": dataclasses.asdict(cfg), "windows": len(rows),
+            "renderer": "mujoco.Renderer, shadows and reflections off", "seconds": round(time.time() - t0, 1)}
+    (out / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
+    return out / INDEX_FILE
+
+
+def _progress(items: Iterable, total: int, enabled: bool) -> Iterable:
+    if not enabled:
+        return items
+    from tqdm import tqdm
+
+    return tqdm(items, total=total, desc="corpus tasks", file=sys.stderr)
+
+
+def write_index(folder: str | Path, rows: Sequence[dict]) -> Path:
+    path = Path(folder) / INDEX_FILE
+    with open(path, "w", encoding="utf-8") as handle:
+        for row in rows:
+            handle.write(json.dumps(row, sort_keys=True) + "\n")
+    return path
+
+
+def load_index(folder: str | Path) -> list[dict]:
+    path = Path(folder) / INDEX_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"no {INDEX_FILE} in corpus folder {folder} (build it with "
+                                f"python -m robocot_jax.encoders.corpus --out {folder})")
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def split_rows(rows: Sequence[dict], split: str) -> list[dict]:
+    """The training rows of `split`: 'heldout' drops every paper task's window, 'all' keeps everything."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}; got {split!r}")
+    held = set(paper_tasks()) if split == "heldout" else set()
+    kept = [row for row in rows if row["task"] not in held]
+    if not kept:
+        raise ValueError(f"split {split!r} leaves no training windows; corpus tasks: {sorted({r['task'] for r in rows})}")
+    leaked = {row["task"] for row in kept} & held
+    assert not leaked, f"split {split!r} leaked paper tasks {sorted(leaked)}"
+    return kept
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m robocot_jax.encoders.corpus", description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", default="heldout", help="heldout | all | paper10 | name,name,...")
+    parser.add_argument("--out", required=True)
+    defaults = CorpusConfig()
+    for field in dataclasses.fields(CorpusConfig):
+        if field.name != "kinds":
+            parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
+                                default=getattr(defaults, field.name))
+    parser.add_argument("--kinds", default=",".join(EPISODE_KINDS), help=f"comma list from {EPISODE_KINDS}")
+    parser.add_argument("--workers", type=int, default=1)
+    args = parser.parse_args(argv)
+    from robocot_jax.utils.jax_setup import setup_rendering
+
+    setup_rendering()
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(CorpusConfig) if f.name != "kinds"}
+    cfg = CorpusConfig(**values, kinds=tuple(k for k in args.kinds.split(",") if k))
+    index = build_corpus(resolve_tasks(args.tasks), args.out, cfg, workers=max(1, args.workers))
+    rows = load_index(index.parent)
+    counts = {}
+    for row in rows:
+        counts[row["caption_kind"]] = counts.get(row["caption_kind"], 0) + 1
+    print(json.dumps({"index": str(index), "windows": len(rows), "caption_kinds": counts}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,96 @@
+"""Training batches from a caption corpus: clips resampled like the reward's windows, augmented captions.
+
+`CorpusBatches` loads the episodes a set of index rows refers to (uint8, in memory) and draws batches of
+(clip, caption, caption id): the clip is the row's window resampled to the encoder's `num_frames` with the
+reward's own rule (`rewards.windows.resample_indices`, so training sees clips as rewards will), shifted by a
+random pad-and-crop (DrQ-style, the same shift for every frame of a clip); the caption is one of the row's
+wordings, paraphrased with synonym swaps, and with probability `unk_noun` the family's nouns replaced by an
+out-of-vocabulary word, so the text tower learns to read an unseen object's name as "some object" (what
+a held-out task's prompts look like to it).  Caption ids (canonical caption) mark which pairs are the same
+text, so InfoNCE can treat them as positives of each other.
+"""
+
+from __future__ import annotations
+
+import zlib
+from pathlib import Path
+from typing import Sequence
+
+import jax.numpy as jnp
+import numpy as np
+
+from robocot_jax.encoders.corpus_captions import paraphrase, synonym_groups, vocabulary
+from robocot_jax.encoders.word_tokenizer import split_words
+from robocot_jax.rewards.windows import resample_indices
+
+UNKNOWN_WORD = "unseenobject"  # never in a vocabulary: tokenises to UNK
+
+
+def split_validation(rows: Sequence[dict], fraction: float) -> tuple[list[dict], list[dict]]:
+    """(train, val) by whole episode file, chosen by a stable hash, so no window of a val episode trains."""
+    if not 0.0 <= fraction < 1.0:
+        raise ValueError(f"validation fraction must be in [0, 1); got {fraction}")
+    is_val = [zlib.crc32(row["file"].encode()) % 1000 < fraction * 1000 for row in rows]
+    train = [r for r, v in zip(rows, is_val) if not v]
+    val = [r for r, v in zip(rows, is_val) if v]
+    if not train:
+        raise ValueError(f"validation fraction {fraction} leaves no training windows")
+    return train, val
+
+
+def training_texts(rows: Sequence[dict]) -> list[str]:
+    """Every text pretraining can produce from `rows` (wordings x synonyms): the vocabulary source."""
+    groups = synonym_groups()
+    texts = {w for row in rows for w in row["captions"]}
+    texts |= {phrase for group in groups for phrase in group}
+    return sorted(texts)
+
+
+class CorpusBatches:
+    def __init__(self, corpus: str | Path, rows: Sequence[dict], *, num_frames: int, shift: int = 4,
+                 paraphrase_prob: float = 0.5, unk_noun: float = 0.1):
+        if not rows:
+            raise ValueError("CorpusBatches needs at least one index row")
+        self.rows, self.num_frames, self.shift = list(rows), num_frames, shift
+        self.paraphrase_prob, self.unk_noun = paraphrase_prob, unk_noun
+        self.groups = synonym_groups()
+        root = Path(corpus)
+        self.frames = {f: np.load(root / f)["frames"] for f in sorted({r["file"] for r in self.rows})}
+        canon = sorted({r["caption"] for r in self.rows})
+        self.caption_ids = np.asarray([canon.index(r["caption"]) for r in self.rows], np.int32)
+        self.nouns = {}
+        for task in {r["task"] for r in self.rows}:
+            words = vocabulary(task).words
+            self.nouns[task] = sorted(set(split_words(words["object"] + " " + words["part"])) - {"the"})
+        starts = np.asarray([r["start"] for r in self.rows])
+        lengths = np.asarray([r["frames"] for r in self.rows])
+        self.indices = np.asarray(resample_indices(jnp.asarray(starts), jnp.asarray(starts + lengths), num_frames))
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def clips(self, picks: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """uint8 `[B, num_frames, H, W, 3]` clips of rows `picks` (random shift when `rng` is given)."""
+        out = np.stack([self.frames[self.rows[i]["file"]][self.indices[i]] for i in picks])
+        if rng is None or self.shift == 0:
+            return out
+        s = self.shift
+        padded = np.pad(out, ((0, 0), (0, 0), (s, s), (s, s), (0, 0)), mode="edge")
+        h, w = out.shape[2:4]
+        for b, (dy, dx) in enumerate(rng.integers(0, 2 * s + 1, size=(len(picks), 2))):
+            out[b] = padded[b, :, dy : dy + h, dx : dx + w]
+        return out
+
+    def caption(self, i: int, rng: np.random.Generator) -> str:
+        row = self.rows[i]
+        text = row["captions"][int(rng.integers(len(row["captions"])))]
+        if rng.random() < self.paraphrase_prob:
+            text = paraphrase(text, rng, self.groups)
+        if rng.random() < self.unk_noun:
+            text = " ".join(UNKNOWN_WORD if w in self.nouns[row["task"]] else w for w in text.split())
+        return text
+
+    def sample(self, rng: np.random.Generator, batch: int) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """(clips, captions, caption ids) for `batch` rows drawn uniformly with replacement."""
+        picks = rng.integers(len(self.rows), size=batch)
+        return self.clips(picks, rng), [self.caption(int(i), rng) for i in picks], self.caption_ids[picks]

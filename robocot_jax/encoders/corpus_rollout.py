@@ -1,0 +1,183 @@
+"""Rollouts for the caption corpus and the reward-quality report: sources, behaviour policies, episodes.
+
+A *rollout source* is anything with `reset(seed) -> obs`, `step(action) -> (obs, reward, info)`,
+`render() -> uint8 [H, W, 3]` and `close()`, where obs is MetaWorld's 39-D observation (hand xyz, gripper
+opening, object xyz, ...) and info carries `success` and `obj_to_target`.  `SOURCES` maps a name to a
+constructor `(task, size, camera) -> source`; "metaworld" is MetaWorld's own CPU env, for all 50 tasks.
+
+Behaviour policies (`EPISODE_KINDS`): the scripted expert, the expert with action noise, smoothed random
+actions, and three failures -- the expert with the gripper never closing, moving away from the object, and
+hovering above it.  Everything is deterministic given the seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+import zlib
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from robocot_jax.encoders.corpus_captions import policy_overrides
+
+EPISODE_KINDS = ("expert", "noisy", "random", "nogrip", "away", "hover")
+FAILURE_KINDS = ("random", "nogrip", "away", "hover")  # episodes that are not meant to solve the task
+CAMERAS = ("corner", "corner2", "corner3")
+HAND, GRIP, OBJ = slice(0, 3), 3, slice(4, 7)
+
+
+class RolloutSource(Protocol):
+    def reset(self, seed: int) -> np.ndarray: ...
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any]]: ...
+    def render(self) -> np.ndarray: ...
+    def close(self) -> None: ...
+
+
+class MetaWorldSource:
+    """MetaWorld's CPU env, constructed as its benchmark does (goal observable, random goals per reset,
+    drawn from the env's own generator seeded at every reset, so an episode is a function of its seed).
+
+    Frames come from `mujoco.Renderer` on the env's model/data at `size x size` from `camera`, with shadows
+    and reflections off (3x faster under OSMesa; the orientation equals `env.render()`'s).
+    """
+
+    def __init__(self, task: str, size: int, camera: str, *, shadows: bool = False):
+        import metaworld
+        import mujoco
+
+        if task not in metaworld.ALL_V3_ENVIRONMENTS:
+            raise ValueError(f"unknown MetaWorld v3 task {task!r}; known: {sorted(metaworld.ALL_V3_ENVIRONMENTS)}")
+        env = metaworld.ALL_V3_ENVIRONMENTS[task]()
+        env._partially_observable = False
+        env._freeze_rand_vec = False
+        env._set_task_called = True
+        env.seeded_rand_vec = True  # draw object/goal positions from env.np_random, not the global np.random
+        env.__dict__.pop("sawyer_observation_space", None)  # cached with the goal hidden; recompute
+        cameras = [env.model.camera(i).name for i in range(env.model.ncam)]
+        if camera not in cameras:
+            raise ValueError(f"camera {camera!r} not in {task}'s scene; cameras: {cameras}")
+        self.env, self.camera, self.task = env, camera, task
+        self.renderer = mujoco.Renderer(env.model, size, size)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(shadows)
+
+    def reset(self, seed: int) -> np.ndarray:
+        self.env.seed(int(seed))  # MetaWorld's reset ignores its seed argument
+        obs, _ = self.env.reset()
+        return np.asarray(obs, np.float64)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any]]:
+        obs, reward, _, _, info = self.env.step(np.asarray(action, np.float32))
+        return np.asarray(obs, np.float64), float(reward), info
+
+    def render(self) -> np.ndarray:
+        self.renderer.update_scene(self.env.data, camera=self.camera)
+        return self.renderer.render().copy()
+
+    def close(self) -> None:
+        self.renderer.close()
+        self.env.close()
+
+
+SOURCES: dict[str, Callable[..., RolloutSource]] = {"metaworld": MetaWorldSource}
+
+
+def make_source(name: str, task: str, size: int, camera: str) -> RolloutSource:
+    if name not in SOURCES:
+        raise ValueError(f"rollout source must be one of {sorted(SOURCES)}; got {name!r}")
+    return SOURCES[name](task, size, camera)
+
+
+def expert_policy(task: str) -> Any:
+    """MetaWorld's scripted expert for `task` (e.g. drawer-open-v3 -> SawyerDrawerOpenV3Policy)."""
+    import metaworld.policies as policies
+
+    name = policy_overrides().get(task) or "Sawyer" + "".join(p.capitalize() for p in task.split("-")) + "Policy"
+    if not hasattr(policies, name):
+        raise ValueError(f"no MetaWorld expert policy {name!r} for task {task!r}")
+    return getattr(policies, name)()
+
+
+def make_policy(kind: str, task: str, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray]:
+    """obs -> action in [-1, 1]^4 for one episode of behaviour `kind` (see EPISODE_KINDS)."""
+    if kind not in EPISODE_KINDS:
+        raise ValueError(f"episode kind must be one of {EPISODE_KINDS}; got {kind!r}")
+    expert = expert_policy(task)
+    state = {"a": rng.uniform(-1, 1, 4)}
+
+    def toward(obs: np.ndarray, point: np.ndarray, gain: float = 10.0) -> np.ndarray:
+        return np.clip(gain * (point - obs[HAND]), -1.0, 1.0)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        if kind == "random":  # smoothed so that the hand travels instead of jittering in place
+            state["a"] = np.clip(0.9 * state["a"] + 0.45 * rng.normal(size=4), -1.0, 1.0)
+            return state["a"].copy()
+        if kind == "away":
+            direction = obs[HAND] - obs[OBJ]
+            direction = direction / (np.linalg.norm(direction) + 1e-6) + 0.2 * rng.normal(size=3)
+            return np.append(np.clip(direction, -1, 1), -1.0)
+        if kind == "hover":
+            target = obs[OBJ] + np.array([0.0, 0.0, 0.15])
+            return np.append(toward(obs, target) + 0.1 * rng.normal(size=3), -1.0).clip(-1, 1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            action = np.asarray(expert.get_action(obs), np.float64).clip(-1.0, 1.0)
+        if kind == "noisy":
+            action[:3] = np.clip(action[:3] + 0.5 * rng.normal(size=3), -1.0, 1.0)
+        elif kind == "nogrip":
+            action[3] = -1.0
+        return action
+
+    return act
+
+
+@dataclasses.dataclass
+class Episode:
+    """One rollout sampled every `frame_every` env steps: frames and the state traces captions read."""
+
+    frames: np.ndarray  # uint8 [N, H, W, 3]
+    hand: np.ndarray  # [N, 3]
+    obj: np.ndarray  # [N, 3]
+    gripper: np.ndarray  # [N]
+    obj_to_target: np.ndarray  # [N]
+    success: np.ndarray  # [N] 0/1
+    reward: np.ndarray  # [N] MetaWorld's dense reward of the step that produced the frame (0 for frame 0)
+
+
+def rollout(source: RolloutSource, policy: Callable, *, seed: int, steps: int, frame_every: int) -> Episode:
+    """Run `steps` env steps from `reset(seed)`, keeping a frame and the state every `frame_every` steps."""
+    if steps < frame_every or frame_every < 1:
+        raise ValueError(f"need steps >= frame_every >= 1; got steps={steps}, frame_every={frame_every}")
+    obs = source.reset(seed)
+    rows: list[tuple] = []
+    first = {"obj_to_target": np.nan, "success": 0.0}
+
+    def keep(obs: np.ndarray, reward: float, info: dict) -> None:
+        rows.append((source.render(), obs[HAND].copy(), obs[OBJ].copy(), float(obs[GRIP]),
+                     float(info.get("obj_to_target", np.nan)), float(info.get("success", 0.0)), reward))
+
+    keep(obs, 0.0, first)
+    for t in range(1, steps + 1):
+        obs, reward, info = source.step(policy(obs))
+        if t % frame_every == 0:
+            keep(obs, reward, info)
+    frames, hand, obj, grip, o2t, succ, rew = (np.asarray(col) for col in zip(*rows))
+    if np.isnan(o2t[0]):
+        o2t[0] = o2t[1]  # reset returns no info; the first step's distance stands in
+    return Episode(frames.astype(np.uint8), hand, obj, grip, o2t, succ, rew)
+
+
+def episode_seed(seed: int, task: str, index: int) -> int:
+    """A stable per-(seed, task, episode) seed, independent of task order and worker count."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(task.encode()), index]).generate_state(1)[0])
+
+
+def window_starts(num_frames: int, window: int, stride: int) -> list[int]:
+    """Start frames of every full window (the last one ends at the final frame)."""
+    if num_frames < window:
+        return []
+    starts = list(range(0, num_frames - window + 1, stride))
+    if starts[-1] != num_frames - window:
+        starts.append(num_frames - window)
+    return starts

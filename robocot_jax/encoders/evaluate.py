@@ -1,0 +1,208 @@
+"""Reward-quality report for an encoder: can its rewards tell expert windows from failure windows?
+
+    python -m robocot_jax.encoders.evaluate --encoder NAME|DIR --tasks paper10 [--episodes N] [--json]
+
+Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failure behaviours (`away`,
+`hover`, `random`) are rendered at the encoder's resolution and cut into the trainer's reward windows
+(`RewardConfig`: W = 30 frames, stride 16, clips resampled to the encoder's frame count).  Scores per window:
+- robocot: paper eq. 3 through `rewards.make.compute_rewards` (positives = the planner library's sub-goal
+  prompts, negatives = its failure prompts);
+- roboclip: similarity of the window clip with the task instruction (RoboCLIP's score, per window);
+- clip: VLM-RM's reward (α = 0: cosine with the success description) on the window embedding.
+AUROC: expert windows (label 1) vs failure windows (label 0).  Spearman: per-step reward (each step gets its
+window's reward) against MetaWorld's dense reward along the expert episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import multiprocessing
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.stats import rankdata, spearmanr
+
+from robocot_jax.encoders.corpus import resolve_tasks
+from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, Episode, episode_seed, make_policy, make_source, rollout
+
+POSITIVE_KIND = "expert"
+FAILURE_EVAL_KINDS = ("away", "hover", "random")
+SCORES = ("robocot", "roboclip", "clip")
+REPORT = "reward_quality.json"
+TARGET_AUROC, TARGET_TASKS = 0.8, 7
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    episodes: int = 2  # per kind
+    steps: int = 200  # env steps per episode
+    frame_every: int = 2  # env steps per frame (action repeat)
+    camera: str = "corner"
+    source: str = "metaworld"
+    seed: int = 1  # the corpus uses 0 by default
+    window: int = 30
+    stride: int = 16
+
+
+def auroc(positive: np.ndarray, negative: np.ndarray) -> float:
+    """P(score of a random positive > a random negative), ties counting half (Mann-Whitney U / n+ n-)."""
+    positive, negative = np.ravel(positive), np.ravel(negative)
+    if not len(positive) or not len(negative):
+        raise ValueError(f"auroc needs both classes; got {len(positive)} positives, {len(negative)} negatives")
+    ranks = rankdata(np.concatenate([positive, negative]))
+    u = ranks[: len(positive)].sum() - len(positive) * (len(positive) + 1) / 2
+    return float(u / (len(positive) * len(negative)))
+
+
+def task_rollouts(task: str, size: int, cfg: EvalConfig) -> dict[str, list[Episode]]:
+    """Episodes per kind (expert + failures) for one task, deterministic given cfg.seed."""
+    from robocot_jax.utils.jax_setup import setup_rendering
+
+    setup_rendering()
+    source = make_source(cfg.source, task, size, cfg.camera)
+    out: dict[str, list[Episode]] = {}
+    try:
+        for kind in (POSITIVE_KIND, *FAILURE_EVAL_KINDS):
+            out[kind] = []
+            for rep in range(cfg.episodes):
+                seed = episode_seed(cfg.seed, task, rep * len(EPISODE_KINDS) + EPISODE_KINDS.index(kind))
+                policy = make_policy(kind, task, np.random.default_rng(seed))
+                out[kind].append(rollout(source, policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every))
+    finally:
+        source.close()
+    return out
+
+
+def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg: EvalConfig) -> dict[str, np.ndarray]:
+    """Per-step scores `[N, T]` of each method (every step carries its window's score)."""
+    from robocot_jax.planner.library import get_prompts
+    from robocot_jax.rewards.prompts import embed_prompts
+
+    prompts = get_prompts(task)
+    emb = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
+    goal = encoder.encode_text(params, jnp.asarray(encoder.tokenize([prompts.success])))
+    frames = jnp.asarray(np.stack([e.frames for e in episodes]))
+    return {k: np.asarray(v) for k, v in _scorer(encoder, cfg.window, cfg.stride)(params, emb, goal, frames).items()}
+
+
+@functools.lru_cache(maxsize=8)
+def _scorer(encoder, window: int, stride: int):
+    """Jitted (params, prompt embeddings, goal embedding, frames) -> per-step scores of every method."""
+    from robocot_jax.rewards import formulas, windows
+    from robocot_jax.rewards.config import RewardConfig
+    from robocot_jax.rewards.make import compute_rewards, encode_clips
+
+    rcfg = RewardConfig(method="robocot", window=window, stride=stride)
+
+    @jax.jit
+    def scores(params, emb, goal, frames):
+        n, t = frames.shape[:2]
+        valid = jnp.ones((n, t), bool)
+        robocot = compute_rewards(rcfg, encoder, params, emb, frames, jnp.zeros((n, t)), valid)
+        starts, ends = windows.window_bounds(windows.episode_lengths(valid), t, window, stride)
+        z = encode_clips(rcfg, encoder, params, frames, starts, ends)
+        per_step = windows.step_window_index(t, stride)
+        roboclip = formulas.similarity(z, emb.instruction, encoder.similarity)[..., 0][:, per_step]
+        clip = formulas.vlmrm_reward(z, goal, None, 0.0)[:, per_step]  # goal = the success description
+        return {"robocot": robocot, "roboclip": roboclip, "clip": clip}
+
+    return scores
+
+
+def window_scores(per_step: np.ndarray, stride: int) -> np.ndarray:
+    """One score per window (the value at each window's first step) from `[N, T]` per-step scores."""
+    return per_step[:, ::stride].ravel()
+
+
+def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]], cfg: EvalConfig) -> dict[str, Any]:
+    kinds = [POSITIVE_KIND, *FAILURE_EVAL_KINDS]
+    flat = [e for k in kinds for e in episodes[k]]
+    scores = score_episodes(encoder, params, task, flat, cfg)
+    n_pos = len(episodes[POSITIVE_KIND])
+    dense = np.concatenate([e.reward[1:] for e in episodes[POSITIVE_KIND]])
+    row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([e.success[-1] for e in episodes[POSITIVE_KIND]]))}
+    for name, s in scores.items():
+        row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:], cfg.stride))
+        rho = spearmanr(s[:n_pos, 1:].ravel(), dense).statistic
+        row[f"spearman_{name}"] = None if np.isnan(rho) else float(rho)
+    return row
+
+
+def markdown_table(rows: Sequence[dict]) -> str:
+    head = "| task | " + " | ".join(f"AUROC {s}" for s in SCORES) + " | " + \
+        " | ".join(f"Spearman {s}" for s in SCORES) + " |"
+    lines = [head, "|" + "---|" * (1 + 2 * len(SCORES))]
+    fmt = lambda v: "n/a" if v is None else f"{v:.2f}"  # noqa: E731
+    for r in rows:
+        lines.append(f"| {r['task']} | " + " | ".join(fmt(r[f"auroc_{s}"]) for s in SCORES) + " | "
+                     + " | ".join(fmt(r[f"spearman_{s}"]) for s in SCORES) + " |")
+    hits = sum(r["auroc_robocot"] >= TARGET_AUROC for r in rows)
+    lines.append(f"\nRoboCoT AUROC >= {TARGET_AUROC} on {hits}/{len(rows)} tasks (target: >= {TARGET_TASKS} of 10).")
+    return "\n".join(lines)
+
+
+def resolve_encoder(spec: str):
+    """(Encoder, params, folder) from a checkpoint folder or a name under assets/encoders/."""
+    from robocot_jax.encoders import load_encoder
+    from robocot_jax.encoders.small import DEFAULT_DIR
+
+    folder = Path(spec) if Path(spec).is_dir() else DEFAULT_DIR.parent / spec
+    if not (folder / "config.json").is_file():
+        raise ValueError(f"--encoder must be a checkpoint folder or a name under {DEFAULT_DIR.parent}; got {spec!r}")
+    registry_name = json.loads((folder / "config.json").read_text())["encoder"]
+    encoder, params = load_encoder(registry_name, str(folder))
+    return encoder, params, folder
+
+
+def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: int = 1) -> dict[str, Any]:
+    encoder, params, folder = resolve_encoder(encoder_spec)
+    size = int(json.loads((folder / "config.json").read_text())["config"].get("image_size", 64))
+    jobs = [(task, size, cfg) for task in tasks]
+    if workers > 1:
+        with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            all_eps = pool.starmap(task_rollouts, jobs)
+    else:
+        all_eps = [task_rollouts(*job) for job in jobs]
+    rows = [evaluate_task(encoder, params, task, eps, cfg) for task, eps in zip(tasks, all_eps)]
+    return {"encoder": str(folder), "episodes": cfg.episodes, "source": cfg.source, "camera": cfg.camera,
+            "config": dataclasses.asdict(cfg), "rows": rows, "table_markdown": markdown_table(rows),
+            "device": jax.devices()[0].device_kind}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m robocot_jax.encoders.evaluate", description=__doc__.split("\n")[0])
+    parser.add_argument("--encoder", default="default", help="checkpoint folder, or a name under assets/encoders/")
+    parser.add_argument("--tasks", default="paper10", help="paper10 | heldout | all | name,name,...")
+    defaults = EvalConfig()
+    for field in dataclasses.fields(EvalConfig):
+        parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
+                            default=getattr(defaults, field.name))
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
+    parser.add_argument("--write-card", action="store_true", help=f"save {REPORT} in the encoder folder, update card.md")
+    args = parser.parse_args(argv)
+    from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
+
+    setup_rendering()
+    enable_compilation_cache()
+    cfg = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
+    report = run(args.encoder, resolve_tasks(args.tasks), cfg, workers=max(1, args.workers))
+    report["tasks_spec"] = args.tasks
+    if args.write_card:
+        from robocot_jax.encoders.pretrain import write_card
+
+        (Path(report["encoder"]) / REPORT).write_text(json.dumps(report, indent=1) + "\n")
+        write_card(report["encoder"])
+    print(json.dumps(report, indent=1) if args.json else report["table_markdown"], file=sys.stdout)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,258 @@
+"""Pretrain the default (small) video-text encoder on a caption corpus: symmetric InfoNCE (VideoCLIP loss).
+
+    python -m robocot_jax.encoders.pretrain --corpus DIR --out assets/encoders/NAME [--split heldout|all]
+        [--steps N] [--batch B]
+
+The split is enforced from the corpus index (`corpus.split_rows`: `heldout` never loads a paper task's
+window).  The vocabulary is the training captions' words (plus synonyms), so a held-out task's object
+names are unknown words, as they would be for an encoder pretrained elsewhere.  Pairs with the same canonical
+caption are positives of each other (multi-positive targets), so the many windows that share a caption are
+not pushed apart.  Resumable: orbax checkpoints in `--work-dir` (default `.cache/pretrain/<out name>`);
+rerunning continues from the latest one.  Writes the checkpoint folder (`small.save_encoder`: params,
+config, vocab, sha256), `train_info.json`, `loss.png` and `card.md` into `--out`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from robocot_jax.encoders import small
+from robocot_jax.encoders.corpus import load_index, split_rows
+from robocot_jax.encoders.corpus_batches import CorpusBatches, split_validation, training_texts
+from robocot_jax.encoders.word_tokenizer import build_vocab
+from robocot_jax.rewards.formulas import l2_normalize
+
+TRAIN_INFO, LOSS_PNG, CARD = "train_info.json", "loss.png", "card.md"
+
+
+@dataclasses.dataclass(frozen=True)
+class PretrainConfig:
+    split: str = "heldout"
+    steps: int = 3000
+    batch: int = 128
+    lr: float = 1e-3
+    warmup: int = 200
+    weight_decay: float = 0.05
+    seed: int = 0
+    paraphrase: float = 0.5  # probability of synonym swaps in a caption
+    unk_noun: float = 0.15  # probability of hiding a caption's object nouns (unknown word)
+    shift: int = 4  # random pad-and-crop of clips, pixels
+    val_fraction: float = 0.1  # episodes held out for the retrieval metric
+    checkpoint_every: int = 500
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"PretrainConfig.{name} must be >= 1; got {getattr(self, name)}")
+        if self.batch < 2:
+            raise ValueError(f"PretrainConfig.batch must be >= 2 for a contrastive loss; got {self.batch}")
+
+
+def clip_loss(video: jnp.ndarray, text: jnp.ndarray, ids: jnp.ndarray, logit_scale: jnp.ndarray) -> jnp.ndarray:
+    """Symmetric InfoNCE over `[B, D]` embeddings; pairs with equal caption `ids` are all positives."""
+    scale = jnp.exp(jnp.clip(logit_scale, 0.0, jnp.log(100.0)))
+    logits = scale * l2_normalize(video) @ l2_normalize(text).T
+    same = (ids[:, None] == ids[None, :]).astype(jnp.float32)
+    targets = same / same.sum(axis=1, keepdims=True)
+    v2t = optax.softmax_cross_entropy(logits, targets)
+    t2v = optax.softmax_cross_entropy(logits.T, targets)
+    return 0.5 * (v2t.mean() + t2v.mean())
+
+
+def make_optimizer(cfg: PretrainConfig) -> optax.GradientTransformation:
+    schedule = optax.warmup_cosine_decay_schedule(0.0, cfg.lr, min(cfg.warmup, cfg.steps // 2), cfg.steps, cfg.lr * 0.05)
+    return optax.chain(optax.clip_by_global_norm(1.0), optax.adamw(schedule, weight_decay=cfg.weight_decay))
+
+
+def make_train_step(encoder, optimizer):
+    def loss_fn(params, clips, tokens, ids):
+        return clip_loss(encoder.encode_video(params, clips), encoder.encode_text(params, tokens), ids,
+                         params["logit_scale"])
+
+    @jax.jit
+    def step(params, opt_state, clips, tokens, ids):
+        loss, grads = jax.value_and_grad(loss_fn)(params, clips, tokens, ids)
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, loss
+
+    return step
+
+
+def retrieval_accuracy(encoder, params, batches: CorpusBatches, chunk: int = 256) -> dict[str, float]:
+    """Top-1 accuracy of picking each clip's canonical caption among the captions of its own task."""
+    if not len(batches):
+        return {}
+    by_task: dict[str, list[str]] = {}
+    for row in batches.rows:
+        by_task.setdefault(row["task"], [])
+        if row["caption"] not in by_task[row["task"]]:
+            by_task[row["task"]].append(row["caption"])
+    video_fn, text_fn = jax.jit(encoder.encode_video), jax.jit(encoder.encode_text)
+    texts = {t: l2_normalize(text_fn(params, jnp.asarray(encoder.tokenize(c)))) for t, c in by_task.items()}
+    hits = []
+    for lo in range(0, len(batches), chunk):
+        picks = np.arange(lo, min(lo + chunk, len(batches)))
+        z = l2_normalize(video_fn(params, jnp.asarray(batches.clips(picks, None))))
+        for j, i in enumerate(picks):
+            row = batches.rows[i]
+            hits.append(by_task[row["task"]][int(jnp.argmax(texts[row["task"]] @ z[j]))] == row["caption"])
+    return {"val_caption_top1": float(np.mean(hits)), "val_windows": len(hits)}
+
+
+def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_dir: str | Path | None = None,
+             encoder_config: small.SmallEncoderConfig | None = None, progress: bool = True) -> dict[str, Any]:
+    """Train, checkpoint (resumable), save the encoder folder; returns the train-info dict."""
+    from robocot_jax.utils.checkpoint import Checkpointer
+
+    enc_cfg = encoder_config or small.SmallEncoderConfig()
+    rows = split_rows(load_index(corpus), cfg.split)
+    train_rows, val_rows = split_validation(rows, cfg.val_fraction)
+    vocab = build_vocab(training_texts(rows))
+    encoder = small.make_encoder(enc_cfg, vocab=vocab)
+    batches = CorpusBatches(corpus, train_rows, num_frames=enc_cfg.num_frames, shift=cfg.shift,
+                            paraphrase_prob=cfg.paraphrase, unk_noun=cfg.unk_noun)
+    optimizer = make_optimizer(cfg)
+    params = encoder.init(jax.random.PRNGKey(cfg.seed))
+    state = {"params": params, "opt_state": optimizer.init(params), "step": jnp.asarray(0, jnp.int32)}
+    work = Path(work_dir) if work_dir else small.DEFAULT_DIR.parents[2] / ".cache" / "pretrain" / Path(out).name
+    ckpt = Checkpointer(work, keep=2)
+    losses: list[float] = []
+    if ckpt.latest_step() is not None:
+        state, meta = ckpt.restore(state)
+        if meta.get("vocab") != vocab:
+            raise ValueError(f"checkpoint in {work} was trained with another vocabulary (corpus or split changed); "
+                             f"delete {work} to start over")
+        losses = list(meta["losses"])
+    start = int(state["step"])
+    step_fn = make_train_step(encoder, optimizer)
+    params, opt_state = state["params"], state["opt_state"]
+    t0 = time.time()
+    bar = _bar(range(start, cfg.steps), cfg.steps, start, progress)
+    for step in bar:
+        rng = np.random.default_rng([cfg.seed, step])  # per-step stream: a resumed run draws the same batches
+        clips, captions, ids = batches.sample(rng, cfg.batch)
+        params, opt_state, loss = step_fn(params, opt_state, jnp.asarray(clips), jnp.asarray(encoder.tokenize(captions)),
+                                          jnp.asarray(ids))
+        losses.append(float(loss))
+        if hasattr(bar, "set_postfix") and step % 20 == 0:
+            bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
+        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
+            state = {"params": params, "opt_state": opt_state, "step": jnp.asarray(step + 1, jnp.int32)}
+            ckpt.save(step + 1, state, {"losses": losses, "vocab": vocab})
+    ckpt.close()
+    seconds = time.time() - t0
+    val = retrieval_accuracy(encoder, params, CorpusBatches(corpus, val_rows, num_frames=enc_cfg.num_frames)) \
+        if val_rows else {}
+    out = Path(out)
+    small.save_encoder(out, jax.tree.map(np.asarray, params), enc_cfg, vocab)
+    info = {"corpus": str(corpus), "split": cfg.split, "tasks": sorted({r["task"] for r in rows}),
+            "train_windows": len(train_rows), "val_windows": len(val_rows), "vocab_size": len(vocab),
+            "config": dataclasses.asdict(cfg), "encoder_config": dataclasses.asdict(enc_cfg),
+            "steps_done": len(losses), "resumed_from": start, "seconds_this_run": round(seconds, 1), "device": jax.devices()[0].device_kind,
+            "final_loss_mean_last_100": float(np.mean(losses[-100:])) if losses else None, "metrics": val,
+            "corpus_meta": json.loads((Path(corpus) / "meta.json").read_text()).get("config", {})
+            if (Path(corpus) / "meta.json").is_file() else {}}
+    (out / TRAIN_INFO).write_text(json.dumps(info, indent=1) + "\n")
+    plot_losses(losses, out / LOSS_PNG)
+    write_card(out)
+    return info
+
+
+def _bar(items, total: int, initial: int, enabled: bool):
+    if not enabled:
+        return items
+    from tqdm import tqdm
+
+    return tqdm(items, total=total, initial=initial, desc="pretrain", file=sys.stderr)
+
+
+def plot_losses(losses: Sequence[float], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(losses, alpha=0.3, label="loss")
+    if len(losses) >= 50:
+        ax.plot(np.convolve(losses, np.ones(50) / 50, mode="valid"), label="50-step mean")
+    ax.set_xlabel("step"), ax.set_ylabel("symmetric InfoNCE"), ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def write_card(folder: str | Path) -> Path:
+    """(Re)write `card.md` from `train_info.json`, `config.json` and, when present, evaluate's `reward_quality.json`."""
+    folder = Path(folder)
+    info = json.loads((folder / TRAIN_INFO).read_text())
+    files = json.loads((folder / "config.json").read_text())["files"]
+    c, m = info["config"], info["corpus_meta"]
+    lines = [f"# Encoder card: `{folder.name}` (small video-text encoder, `{info['split']}` split)", "",
+             "## Data",
+             f"- Caption corpus `{info['corpus']}`: {len(info['tasks'])} MetaWorld v3 tasks, "
+             f"{info['train_windows']} training + {info['val_windows']} validation windows; corpus config {m}.",
+             f"- Split `{info['split']}`" + (": the 10 paper tasks are excluded (their rewards are zero-shot)."
+                                             if info["split"] == "heldout" else ": all tasks."),
+             f"- Tasks trained on: {', '.join(info['tasks'])}.", "",
+             "## Training",
+             f"- {info['steps_done']} steps, batch {c['batch']}, lr {c['lr']} (warmup {c['warmup']}, cosine), "
+             f"symmetric multi-positive InfoNCE; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
+             f"device {info['device']}, {info['seconds_this_run']} s (last run).",
+             f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
+             "## Metrics", f"- Validation (held-out episodes of training tasks): {info['metrics']}."]
+    report = folder / "reward_quality.json"
+    if report.is_file():
+        rq = json.loads(report.read_text())
+        lines += ["", f"Reward quality on `{rq['tasks_spec']}` ({rq['episodes']} episodes per kind, "
+                  f"source {rq['source']}, camera {rq['camera']}):", "", rq["table_markdown"]]
+    lines += ["", "## Checksums (verified on load)"] + [f"- `{k}`: `{v}`" for k, v in sorted(files.items())]
+    lines += ["", "## Rebuild",
+              "    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes N --workers K",
+              f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
+              f"--steps {c['steps']} --batch {c['batch']}",
+              f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10 --write-card",
+              "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]
+    (folder / CARD).write_text("\n".join(lines), encoding="utf-8")
+    return folder / CARD
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m robocot_jax.encoders.pretrain", description=__doc__.split("\n")[0])
+    parser.add_argument("--corpus", required=True)
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--work-dir", default=None, help="orbax checkpoints (resume); default .cache/pretrain/<out>")
+    parser.add_argument("--encoder-config", default="{}",
+                        help='JSON overrides of SmallEncoderConfig, e.g. \'{"patch_size": 8, "widths": [16, 32]}\'')
+    defaults = PretrainConfig()
+    for field in dataclasses.fields(PretrainConfig):
+        parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
+                            default=getattr(defaults, field.name))
+    args = parser.parse_args(argv)
+    from robocot_jax.utils.jax_setup import enable_compilation_cache
+
+    enable_compilation_cache()
+    cfg = PretrainConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(PretrainConfig)})
+    overrides = json.loads(args.encoder_config)
+    fields = {f.name for f in dataclasses.fields(small.SmallEncoderConfig)}
+    if not isinstance(overrides, dict) or set(overrides) - fields:
+        raise ValueError(f"--encoder-config must be a JSON object with keys from {sorted(fields)}; got {args.encoder_config!r}")
+    info = pretrain(args.corpus, args.out, cfg, work_dir=args.work_dir,
+                    encoder_config=small.SmallEncoderConfig(**overrides))
+    print(json.dumps({k: info[k] for k in ("split", "steps_done", "final_loss_mean_last_100", "metrics")}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

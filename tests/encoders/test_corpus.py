@@ -1,0 +1,111 @@
+"""Caption corpus: caption rules on synthetic state traces, vocabulary data, task specs, tiny build, determinism."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from corpus_testkit import TINY_TASKS, tiny_corpus
+
+from robocot_jax.encoders import corpus
+from robocot_jax.encoders.corpus_captions import (KINDS, caption_tasks, paraphrase, synonym_groups, vocabulary,
+                                                  window_kind)
+from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, expert_policy, window_starts
+
+T = 8
+
+
+def trace(hand_from, hand_to, obj=(0.0, 0.6, 0.1), grip=1.0, o2t=(0.2, 0.2), success=0.0):
+    hand = np.linspace(hand_from, hand_to, T)
+    return dict(hand=hand, obj=np.tile(obj, (T, 1)), gripper=np.full(T, grip),
+                obj_to_target=np.linspace(*o2t, T), success=np.full(T, success))
+
+
+@pytest.mark.parametrize("state, kind", [
+    (trace((0.3, 0.6, 0.3), (0.1, 0.6, 0.2)), "approach"),
+    (trace((0.0, 0.6, 0.3), (0.0, 0.6, 0.2)), "descend"),
+    (trace((0.1, 0.6, 0.2), (0.3, 0.6, 0.3)), "away"),
+    (trace((0.0, 0.6, 0.25), (0.0, 0.6, 0.25)), "hover"),
+    (trace((0.3, 0.6, 0.1), (0.3, 0.6, 0.1)), "idle"),
+    (trace((0.0, 0.6, 0.11), (0.0, 0.6, 0.11), grip=0.3), "grasp"),
+    (trace((0.0, 0.6, 0.11), (0.0, 0.5, 0.11), o2t=(0.2, 0.1)), "progress"),
+    (trace((0.0, 0.6, 0.11), (0.0, 0.7, 0.11), o2t=(0.1, 0.2)), "regress"),
+    (trace((0.0, 0.6, 0.11), (0.0, 0.6, 0.11), o2t=(0.01, 0.01), success=1.0), "success"),
+])
+def test_caption_rules_on_synthetic_traces(state, kind):
+    assert window_kind(**state) == kind
+
+
+def test_caption_rules_reject_bad_shapes():
+    with pytest.raises(ValueError, match=r"\[T>=2, 3\]"):
+        window_kind(np.zeros((4, 2)), np.zeros((4, 2)), np.ones(4), np.zeros(4), np.zeros(4))
+
+
+def test_every_task_has_vocabulary_and_an_expert():
+    tasks = caption_tasks()
+    assert len(tasks) == 50
+    for task in tasks:
+        vocab = vocabulary(task)
+        for kind in KINDS:
+            wordings = vocab.captions(kind)
+            assert wordings and all(w.strip() and "{" not in w for w in wordings), (task, kind)
+        expert_policy(task)  # raises when MetaWorld has no such policy
+
+
+def test_unseen_tasks_share_family_vocabulary():
+    # door-open is held out; door-lock/unlock (lock family) and door-close are not the same family words,
+    # but push-v3 and pick-place-v3 (both block family) must word an approach identically
+    assert vocabulary("push-v3").captions("approach") == vocabulary("pick-place-v3").captions("approach")
+    assert vocabulary("drawer-open-v3").captions("away")[0] == "the robot hand is moving away from the drawer"
+    with pytest.raises(ValueError, match="no caption rules for task 'nope-v3'"):
+        vocabulary("nope-v3")
+
+
+def test_paraphrase_swaps_synonyms_deterministically():
+    rng = np.random.default_rng(0)
+    texts = {paraphrase("the robot hand moves towards the block", rng, synonym_groups()) for _ in range(30)}
+    assert len(texts) > 3 and all(t.endswith("the block") for t in texts)
+
+
+def test_task_specs():
+    held = corpus.resolve_tasks("heldout")
+    assert len(held) == 40 and not set(held) & set(corpus.paper_tasks())
+    assert len(corpus.resolve_tasks("all")) == 50
+    assert corpus.resolve_tasks("reach-v3,push-v3") == ("reach-v3", "push-v3")
+    with pytest.raises(ValueError, match="bogus-v3"):
+        corpus.resolve_tasks("reach-v3,bogus-v3")
+
+
+def test_window_starts_cover_the_tail():
+    assert window_starts(21, 8, 4) == [0, 4, 8, 12, 13]
+    assert window_starts(5, 8, 4) == []
+
+
+def test_tiny_corpus_layout_and_split(tmp_path_factory):
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    rows = corpus.load_index(folder)
+    assert {r["task"] for r in rows} == set(TINY_TASKS)
+    assert {r["kind"] for r in rows} == set(EPISODE_KINDS)
+    first = np.load(folder / rows[0]["file"])
+    assert first["frames"].dtype == np.uint8 and first["frames"].shape[1:] == (32, 32, 3)
+    assert all(r["caption_kind"] in KINDS and r["caption"] == r["captions"][0] for r in rows)
+    # the reach expert brings the hand to the goal: some window shows progress, none regresses
+    reach_expert = {r["caption_kind"] for r in rows if r["task"] == "reach-v3" and r["kind"] == "expert"}
+    assert reach_expert & {"progress", "success"} and "regress" not in reach_expert
+    held = corpus.split_rows(rows, "heldout")
+    assert {r["task"] for r in held} == {"reach-v3"}
+    assert len(corpus.split_rows(rows, "all")) == len(rows)
+    with pytest.raises(ValueError, match="leaves no training windows"):
+        corpus.split_rows([r for r in rows if r["task"] == "drawer-open-v3"], "heldout")
+    with pytest.raises(ValueError, match="split must be one of"):
+        corpus.split_rows(rows, "paper")
+
+
+def test_corpus_is_deterministic_across_worker_counts(tmp_path_factory):
+    base = tmp_path_factory.getbasetemp()
+    one = tiny_corpus(base)
+    two = tiny_corpus(base, name="tiny_corpus_2workers", workers=2)
+    assert (one / "index.jsonl").read_text() == (two / "index.jsonl").read_text()
+    for row in json.loads("[" + ",".join((one / "index.jsonl").read_text().split("\n")[:-1]) + "]")[::7]:
+        np.testing.assert_array_equal(np.load(one / row["file"])["frames"], np.load(two / row["file"])["frames"])

@@ -1,0 +1,45 @@
+"""Reward-quality report: AUROC against brute force, and one tiny end-to-end run on a tiny trained encoder."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from corpus_testkit import TINY_ENCODER, tiny_corpus
+
+from robocot_jax.encoders import evaluate
+from robocot_jax.encoders.pretrain import PretrainConfig, pretrain
+
+
+def brute_auroc(pos, neg):
+    return np.mean([1.0 if p > n else 0.5 if p == n else 0.0 for p in pos for n in neg])
+
+
+def test_auroc_matches_pairwise_count():
+    rng = np.random.default_rng(0)
+    pos, neg = rng.integers(0, 5, 17).astype(float), rng.integers(0, 5, 11).astype(float)  # many ties
+    assert evaluate.auroc(pos, neg) == pytest.approx(brute_auroc(pos, neg))
+    assert evaluate.auroc([2.0, 3.0], [0.0, 1.0]) == 1.0 and evaluate.auroc([0.0], [1.0]) == 0.0
+    with pytest.raises(ValueError, match="both classes"):
+        evaluate.auroc([], [1.0])
+
+
+def test_markdown_table_counts_tasks_over_target():
+    rows = [{"task": f"t{i}", **{f"auroc_{s}": a for s in evaluate.SCORES},
+             **{f"spearman_{s}": None for s in evaluate.SCORES}} for i, a in enumerate((0.9, 0.5, 0.8))]
+    table = evaluate.markdown_table(rows)
+    assert "on 2/3 tasks" in table and "| t1 | 0.50 |" in table and "n/a" in table
+
+
+def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path):
+    corpus = tiny_corpus(tmp_path_factory.getbasetemp())
+    pretrain(corpus, tmp_path / "enc", PretrainConfig(steps=2, batch=8, warmup=1, val_fraction=0.0),
+             work_dir=tmp_path / "work", encoder_config=TINY_ENCODER, progress=False)
+    cfg = evaluate.EvalConfig(episodes=1, steps=32, window=8, stride=4)
+    report = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg)
+    (row,) = report["rows"]
+    for score in evaluate.SCORES:
+        assert 0.0 <= row[f"auroc_{score}"] <= 1.0
+        assert row[f"spearman_{score}"] is None or -1.0 <= row[f"spearman_{score}"] <= 1.0
+    assert "drawer-open-v3" in report["table_markdown"]
+    with pytest.raises(ValueError, match="checkpoint folder or a name"):
+        evaluate.resolve_encoder(str(tmp_path / "missing"))

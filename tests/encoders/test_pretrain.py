@@ -1,0 +1,82 @@
+"""Pretraining: the contrastive loss, split enforcement, shipped-folder round trip, resume."""
+
+from __future__ import annotations
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from corpus_testkit import TINY_ENCODER, tiny_corpus
+
+from robocot_jax.encoders import load_encoder
+from robocot_jax.encoders.corpus_batches import UNKNOWN_WORD, CorpusBatches, split_validation
+from robocot_jax.encoders.corpus import load_index, paper_tasks, split_rows
+from robocot_jax.encoders.pretrain import PretrainConfig, clip_loss, pretrain
+
+
+def reference_loss(v, t, ids, scale):
+    """Numpy multi-positive symmetric InfoNCE, written out term by term."""
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    t = t / np.linalg.norm(t, axis=1, keepdims=True)
+    logits = np.exp(scale) * v @ t.T
+    same = (ids[:, None] == ids[None, :]).astype(float)
+    total = 0.0
+    for mat in (logits, logits.T):
+        logp = mat - np.log(np.exp(mat).sum(axis=1, keepdims=True))
+        total += -(same / same.sum(1, keepdims=True) * logp).sum(1).mean()
+    return total / 2
+
+
+def test_clip_loss_matches_reference_and_prefers_aligned_pairs():
+    rng = np.random.default_rng(0)
+    v, t = rng.normal(size=(6, 5)), rng.normal(size=(6, 5))
+    ids = np.array([0, 1, 1, 2, 3, 3])
+    got = float(clip_loss(jnp.asarray(v), jnp.asarray(t), jnp.asarray(ids), jnp.asarray(1.5)))
+    np.testing.assert_allclose(got, reference_loss(v, t, ids, 1.5), rtol=1e-5)
+    aligned = float(clip_loss(jnp.asarray(v), jnp.asarray(v), jnp.arange(6), jnp.asarray(3.0)))
+    assert aligned < float(clip_loss(jnp.asarray(v), jnp.asarray(t), jnp.arange(6), jnp.asarray(3.0)))
+
+
+def test_pretrain_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="batch must be >= 2"):
+        PretrainConfig(batch=1)
+
+
+def test_batches_resample_like_rewards_and_hide_nouns(tmp_path_factory):
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    rows = load_index(folder)
+    batches = CorpusBatches(folder, rows, num_frames=4, unk_noun=1.0, paraphrase_prob=0.0)
+    clips, captions, ids = batches.sample(np.random.default_rng(0), 6)
+    assert clips.shape == (6, 4, 32, 32, 3) and clips.dtype == np.uint8 and ids.shape == (6,)
+    assert list(batches.indices[0]) == [0, 2, 5, 7]  # 8-frame window resampled to 4, ends included
+    drawer = [i for i, r in enumerate(rows) if r["task"] == "drawer-open-v3"][0]
+    assert "drawer" not in batches.caption(drawer, np.random.default_rng(0))
+    assert UNKNOWN_WORD in batches.caption(drawer, np.random.default_rng(0))
+    train, val = split_validation(rows, 0.3)
+    assert not {r["file"] for r in train} & {r["file"] for r in val}
+
+
+def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tmp_path_factory, tmp_path):
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    cfg = PretrainConfig(steps=3, batch=8, warmup=1, checkpoint_every=2, val_fraction=0.0)
+    out, work = tmp_path / "enc", tmp_path / "work"
+    info = pretrain(folder, out, cfg, work_dir=work, encoder_config=TINY_ENCODER, progress=False)
+    assert info["tasks"] == ["reach-v3"] and not set(info["tasks"]) & set(paper_tasks())
+    vocab = (out / "vocab.txt").read_text().split()
+    assert "drawer" not in vocab and "target" in vocab
+    encoder, params = load_encoder("default", str(out))
+    emb = encoder.encode_text(params, jnp.asarray(encoder.tokenize(["the robot hand moves towards the target"])))
+    assert emb.shape == (1, TINY_ENCODER.embed_dim) and bool(jnp.all(jnp.isfinite(emb)))
+    assert (out / "loss.png").stat().st_size > 0 and "heldout" in (out / "card.md").read_text()
+    # resume: a longer run continues from the saved step instead of starting over
+    more = pretrain(folder, out, PretrainConfig(**{**cfg.__dict__, "steps": 5}), work_dir=work,
+                    encoder_config=TINY_ENCODER, progress=False)
+    assert more["steps_done"] == 5 and more["resumed_from"] == 3
+    assert json.loads((out / "train_info.json").read_text())["steps_done"] == 5
+    # tampering with the shipped weights is caught on load
+    blob = bytearray((out / "params.safetensors").read_bytes())
+    blob[-1] ^= 1
+    (out / "params.safetensors").write_bytes(bytes(blob))
+    with pytest.raises(ValueError, match="sha256 mismatch"):
+        load_encoder("default", str(out))

@@ -7,7 +7,8 @@ Per sweep in the tables:
   report.md            mean ± std final success per task and method/variant, the average over tasks, the
                        ratio RoboCoT / RoboCLIP of the averages over tasks (the paper: 5.4x), and for every
                        column its encoder, the encoder's weights/training split, judge, frames and status.
-Std is over seeds (population std, ddof 0); "final" is each seed's last eval.
+Std is over seeds (population std, ddof 0).  "Final" is the eval at the last frame every run of the sweep
+reached (the target when all finished), so time-boxed partial runs are compared at equal frames.
 """
 
 from __future__ import annotations
@@ -35,12 +36,23 @@ def by_sweep(rows: list[dict]) -> dict[str, list[dict]]:
     return dict(out)
 
 
+def common_frame(rows: list[dict]) -> int | None:
+    """The last eval frame every (task, method/variant, seed) of these rows reached (None: no evals)."""
+    last = defaultdict(int)
+    for r in rows:
+        if r["frame"] is not None:
+            key = (r["task"], r["method"], r["variant"], r["seed"])
+            last[key] = max(last[key], r["frame"])
+    return min(last.values()) if last else None
+
+
 def final_success(rows: list[dict]) -> dict[tuple[str, str], list[float]]:
-    """(task, label) -> each seed's final success rate (seeds without evals are absent)."""
-    variants = {r["variant"] for r in rows}
+    """(task, label) -> each seed's success at `common_frame` (= the target frames when every run
+    finished), so methods are compared after the same number of frames; seeds without evals are absent."""
+    variants, at = {r["variant"] for r in rows}, common_frame(rows)
     out = defaultdict(list)
     for r in rows:
-        if r["is_final"]:
+        if r["frame"] is not None and r["frame"] == at:
             out[(r["task"], label(r, variants))].append(r["success_rate"])
     return dict(out)
 
@@ -112,8 +124,9 @@ def sweep_markdown(name: str, rows: list[dict]) -> list[str]:
     variants = {r["variant"] for r in rows}
     labels = list(dict.fromkeys(label(r, variants) for r in rows))
     seeds = sorted({r["seed"] for r in rows})
-    lines = [f"## {name}", "", f"Final eval success (%), mean ± std over seeds {seeds}; encoder, its weights "
-             f"(training split) and judge per column below.", "",
+    at = common_frame(rows)
+    lines = [f"## {name}", "", f"Eval success (%) at frame {'—' if at is None else f'{at:,}'} (the last frame every run reached), mean ± std "
+             f"over seeds {seeds}; encoder, its weights (training split) and judge per column below.", "",
              "| task | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for task in tasks:
         lines.append(f"| {task} | " + " | ".join(mean_std(finals.get((task, lab), [])) for lab in labels) + " |")
@@ -125,7 +138,7 @@ def sweep_markdown(name: str, rows: list[dict]) -> list[str]:
         lines += ["Ratio of the average-over-tasks success:", "", *ratios, ""]
     missing = sorted({r["run_dir"] for r in rows if r["status"] != "finished"})
     if missing:
-        lines += [f"Not finished ({len(missing)} run(s); their 'final' is the last eval so far or none): "
+        lines += [f"Not finished ({len(missing)} run(s)): "
                   + ", ".join(f"`{m}`" for m in missing), ""]
     return lines
 
@@ -175,7 +188,7 @@ def plot_final_bars(name: str, rows: list[dict], path: Path) -> None:
         ax.bar(np.arange(len(tasks)) + i * width, [np.mean(v) if v else 0 for v in values], width,
                yerr=[np.std(v) if v else 0 for v in values], capsize=2, label=lab, color=f"C{i}")
     ax.set_xticks(np.arange(len(tasks)) + width * (len(labels) - 1) / 2, tasks, rotation=30, ha="right", fontsize=8)
-    ax.set(ylabel="final success rate", ylim=(0, 1.05), title=f"{name}: final success, mean ± 1 std over seeds")
+    ax.set(ylabel="success rate", ylim=(0, 1.05), title=f"{name}: success at frame {common_frame(rows)}, mean ± 1 std over seeds")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

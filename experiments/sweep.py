@@ -6,7 +6,8 @@ vmapped in one program); subprocesses keep every run's memory and compile state 
 runs share a machine (`--gpus 0,1` spreads them over devices via CUDA_VISIBLE_DEVICES).  Finished runs are
 skipped, interrupted ones continue with `train --resume` (the trainer's checkpoints restore everything),
 new ones start fresh; each run's stdout/stderr go to `RUN_DIR/train.log`.  `--set frames=200000` overrides
-any trainer flag for every run (a later full-length sweep into the same OUT resumes those runs).
+any trainer flag for every run (a later full-length sweep into the same OUT resumes those runs);
+`--time-limit S` stops the runs after S seconds (resumable) and still writes the table.
 """
 
 from __future__ import annotations
@@ -68,24 +69,39 @@ def finish(proc, book) -> int:
     return proc.returncode
 
 
-def run_all(todo: list[tuple], jobs: int, gpus: list[str]) -> int:
-    """Run (spec, status) pairs, at most `jobs` at a time; returns how many failed."""
+def run_all(todo: list[tuple], jobs: int, gpus: list[str], deadline: float = float("inf")) -> int:
+    """Run (spec, status) pairs, at most `jobs` at a time; past `deadline` (time.time()) stop the running
+    ones (SIGTERM: they resume from their last checkpoint next time) and start no more.  Returns how many
+    failed or were stopped."""
     running, failed, slot = [], 0, 0
     share = max(1, -(-jobs // max(1, len(gpus))))  # concurrent runs per device
+
+    def reap(block: bool):
+        nonlocal failed
+        for item in list(running):
+            if time.time() > deadline and item[0].poll() is None:
+                print(f"[time limit] stopping {item[1][0].run_id}", flush=True)
+                item[0].terminate()
+            if block:
+                item[0].wait()
+            if item[0].poll() is not None:
+                failed += finish(*item) != 0
+                running.remove(item)
+
     for spec, status in todo:
         while len(running) >= jobs:
-            for item in list(running):
-                if item[0].poll() is not None:
-                    failed += finish(*item) != 0
-                    running.remove(item)
+            reap(block=False)
             time.sleep(0.5)
+        if time.time() > deadline:
+            print(f"[time limit] not started: {spec.run_id}", flush=True)
+            continue
         gpu = gpus[slot % len(gpus)] if gpus else None
         slot += 1
         print(f"[{status}] {spec.run_id} -> {spec.run_dir}" + (f" (GPU {gpu})" if gpu else ""), flush=True)
         running.append(launch(spec, status, gpu, share if gpus or jobs > 1 else 1))
-    for proc, book in running:
-        proc.wait()
-        failed += finish(proc, book) != 0
+    while running:
+        reap(block=False)
+        time.sleep(0.5)
     return failed
 
 
@@ -101,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="trainer override for every run, e.g. --set frames=200000 (repeatable)")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time (default 1)")
     parser.add_argument("--gpus", default="", help="devices to spread runs over, e.g. 0,1,2,3")
+    parser.add_argument("--time-limit", type=float, default=0, metavar="SECONDS",
+                        help="stop running runs after this long (they resume later) and write the table; 0: none")
     args = parser.parse_args(argv)
     split = lambda text: [x.strip() for x in text.split(",") if x.strip()] if text else None  # noqa: E731
     try:
@@ -126,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
           f"({frames:,} env frames over all seeds); out {out}")
     if args.dry_run:
         return 0
-    failed = run_all(todo, args.jobs, split(args.gpus) or [])
+    deadline = time.time() + args.time_limit if args.time_limit > 0 else float("inf")
+    failed = run_all(todo, args.jobs, split(args.gpus) or [], deadline)
     table = results.write_table(specs, out / "results.csv")
     print(f"results table: {table} ({failed} failed run(s))")
     return 1 if failed else 0

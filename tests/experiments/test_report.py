@@ -65,3 +65,11 @@ def test_bad_table_is_a_clear_error(tmp_path, capsys):
     (tmp_path / "x.csv").write_text("a,b\n1,2\n")
     assert report.main([str(tmp_path / "x.csv")]) == 2
     assert "missing columns" in capsys.readouterr().err
+
+
+def test_partial_runs_are_compared_at_the_common_frame():
+    rows = [{"task": "t", "method": m, "variant": "v", "seed": 0, "frame": f, "success_rate": s, "is_final": False}
+            for m, points in (("robocot", ((0, 0.0), (10, 0.4), (20, 0.9))), ("roboclip", ((0, 0.0), (10, 0.1))))
+            for f, s in points]
+    assert report.common_frame(rows) == 10
+    assert report.final_success(rows) == {("t", "robocot"): [0.4], ("t", "roboclip"): [0.1]}

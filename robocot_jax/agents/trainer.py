@@ -52,6 +52,11 @@ class Programs:
     success_spec: replay.ReplaySpec
     observe: Callable  # env state -> single observation ([D] float32 or [H, W, 3] uint8)
     render_state: Callable  # env state -> pytree the renderer needs
+    seed_mesh: Any = None  # robocot_jax.parallel.SeedMesh: seeds sharded over its devices; None: plain vmap
+
+    def over_seeds(self, per_seed: Callable) -> Callable:
+        """vmap over the leading seed axis; under `seed_mesh`, each device maps its own seeds."""
+        return jax.vmap(per_seed) if self.seed_mesh is None else self.seed_mesh.over_seeds(per_seed)
 
     @property
     def episode_len(self) -> int:
@@ -131,7 +136,7 @@ class Programs:
             steps = self.cfg.envs_per_seed * self.episode_len
             return ts.replace(key=key, agent_step=ts.agent_step + steps), traj
 
-        return jax.vmap(one)(ts)
+        return self.over_seeds(one)(ts)
 
     @partial(jax.jit, static_argnums=0)
     def store(self, ts: TrainingState, traj: Trajectory, rewards, judged) -> TrainingState:
@@ -148,7 +153,7 @@ class Programs:
                 success=replay.add_episodes(self.success_spec, ts.success, *args, mask=judged),
             )
 
-        return jax.vmap(one)(ts, traj, rewards, judged)
+        return self.over_seeds(one)(ts, traj, rewards, judged)
 
     @partial(jax.jit, static_argnums=0)
     def train(self, ts: TrainingState) -> tuple[TrainingState, dict]:
@@ -172,7 +177,7 @@ class Programs:
             agent_state, metrics = jax.lax.scan(body, ts.agent, (jnp.arange(n), jax.random.split(k_train, n)))
             return ts.replace(agent=agent_state, key=key), jax.tree.map(jnp.mean, metrics)
 
-        return jax.vmap(one)(ts, first_step)
+        return self.over_seeds(one)(ts, first_step)
 
     @partial(jax.jit, static_argnums=0)
     def evaluate(self, ts: TrainingState) -> tuple[jnp.ndarray, jnp.ndarray, Trajectory]:
@@ -183,5 +188,5 @@ class Programs:
             traj = self._rollout(ts.agent, key, ts.agent_step, self.cfg.eval_episodes, "eval")
             return traj.env_reward.sum(-1), traj
 
-        returns, traj = jax.vmap(one)(ts)
+        returns, traj = self.over_seeds(one)(ts)
         return returns, traj

@@ -147,8 +147,9 @@ def main(argv: list[str] | None = None) -> int:
     deadline = time.time() + args.time_limit if args.time_limit > 0 else float("inf")
     failed = run_all(todo, args.jobs, split(args.gpus) or [], deadline)
     table = results.write_table(specs, out / "results.csv")
-    print(f"results table: {table} ({failed} failed run(s))")
-    return 1 if failed else 0
+    unfinished = [s.run_id for s in specs if results.run_status(s.run_dir, s.config.frames, s.seeds) != "finished"]
+    print(f"results table: {table} ({failed} run(s) failed or stopped; unfinished: {unfinished or 'none'})")
+    return 1 if unfinished else 0
 
 
 if __name__ == "__main__":

@@ -67,3 +67,14 @@ def test_interrupted_run_resumes_then_finished_run_is_skipped(tmp_path, capsys):
     assert (row["encoder"], row["judge"], row["frames_target"], row["self_imitation"]) == \
         ("none (MetaWorld dense reward)", "gt", 800, True)
     assert row["wall_s"] > 0 and row["frames_per_s"] > 0
+
+
+def test_time_limit_starts_nothing_more_and_still_writes_the_table(tmp_path, capsys):
+    config = {"name": "tiny", "about": "test", "tasks": ["fake-reach"], "seeds": "0,1", "base": TINY,
+              "methods": {"oracle": {}, "robocot": {}}, "variants": {"v": {}}}
+    path, out = tmp_path / "tiny.json", tmp_path / "sweep"
+    path.write_text(json.dumps(config))
+    assert sweep.main([str(path), "--out", str(out), "--time-limit", "1e-9"]) == 1  # runs left unfinished
+    assert capsys.readouterr().out.count("[time limit] not started") == 2
+    table = results.read_table(out / "results.csv")
+    assert len(table) == 4 and {r["status"] for r in table} == {"missing"} and {r["frame"] for r in table} == {None}

@@ -88,4 +88,4 @@ if __name__ == "__main__":  # GPU smoke test: python -m robocot_jax.envs.physics
     out = jax.block_until_ready(rollout(d))
     rate = batch * steps / (time.perf_counter() - start)
     print(f"{task}: {rate:,.0f} physics steps/s = {rate / 5:,.0f} env steps/s (frame_skip 5) at {batch} worlds; "
-          f"finite qpos: {bool(jnp.isfinite(out.qpos).all())}; contacts used: {int(out._impl.nacon[0])} of {batch * 64}")
+          f"finite qpos: {bool(jnp.isfinite(out.qpos).all())}; contacts used: {int(jnp.ravel(out._impl.nacon)[0])} of {batch * 64}")

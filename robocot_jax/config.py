@@ -71,6 +71,7 @@ class TrainConfig:
     success_min_steps: int = 10
     success_bonus: float = 100.0  # added to the last reward of a judged-successful episode
     render_size: int = 224  # frames rendered for the reward model (pixel obs use agent.image_size)
+    render_backend: str = "renderer"  # robocot_jax.envs.render_backends: renderer | multiprocess | warp
     encoder: str = "default"  # encoder registry name for the video-text reward
     video: bool = True  # write a video of one eval rollout per eval when rendering is available
     agent: AgentConfig = AgentConfig()

@@ -49,41 +49,42 @@ def render_state_fn(env) -> Callable:
     """env State -> the small pytree the renderer needs (recorded every agent step)."""
     if hasattr(env, "render"):  # the fake env renders from its whole (tiny) data
         return lambda state: state.data
-    from robocot_jax.envs import render
-
-    return render.render_state(env) if hasattr(render, "render_state") else (lambda state: state.data.qpos)
+    return env.sim_state  # qpos, qvel, mocap, reset-time body/site positions (robocot_jax.envs.render)
 
 
-def host_renderer(env, size: int) -> Callable[[Any], np.ndarray]:
-    """render_state pytree [B, T, ...] -> uint8 frames [B, T, size, size, 3] on the host."""
+def host_renderer(env, size: int, backend: str = "renderer") -> Callable[[Any], np.ndarray]:
+    """render_state pytree [*lead, ...] -> uint8 frames [*lead, size, size, 3] on the host (MetaWorld's
+    corner2 camera, upright, via `robocot_jax.envs.render_backends`)."""
     if hasattr(env, "render"):
-        fn = jax.jit(jax.vmap(jax.vmap(lambda data: env.render(data, size))))
-        return lambda render_state: np.asarray(fn(render_state))
-    try:
-        from robocot_jax.envs import render
-    except ImportError as err:
-        raise RuntimeError(f"rendering {env!r} needs robocot_jax.envs.render, not in this build: {err}") from err
-    return render.make_renderer(env, size)
+        fn = jax.jit(lambda data: env.render(data, size))
+
+        def render_fake(render_state):
+            lead = np.shape(render_state.time)  # FakeData.time is a scalar per state
+            flat = jax.tree.map(lambda x: jnp.reshape(x, (-1, *np.shape(x)[len(lead):])), render_state)
+            return np.asarray(jax.vmap(fn)(flat)).reshape(*lead, size, size, 3)
+
+        return render_fake
+    from robocot_jax.envs.render_backends import renderer_for_env
+
+    renderer = renderer_for_env(env, backend, size=(size, size))
+    return lambda render_state: renderer.render(jax.tree.map(np.asarray, render_state))
 
 
 def observe_fn(cfg: TrainConfig, env) -> Callable:
-    """env State -> single observation: the 39-D float32 vector, or a uint8 [S, S, 3] frame for pixels."""
+    """env State -> single observation: the 39-D float32 vector, or a uint8 [S, S, 3] frame for pixels
+    (the fake env renders in JAX; MetaWorld frames come from the host renderer through a pure_callback)."""
     if cfg.obs == "state":
         return lambda state: state.obs.astype(jnp.float32)
     size = cfg.agent.image_size
     if hasattr(env, "render"):
         return lambda state: env.render(state.data, size)
-    render_host = host_renderer(env, size)
-    capture = render_state_fn(env)
-    shape = jax.ShapeDtypeStruct((size, size, 3), jnp.uint8)
+    render_host = host_renderer(env, size, cfg.render_backend)
 
-    def observe(state):  # host render of the current physics state, one frame per agent step
-        def call(render_state):
-            flat = jax.tree.map(lambda x: np.asarray(x).reshape(-1, 1, *np.shape(x)[-1:]), render_state)
-            lead = np.shape(jax.tree.leaves(render_state)[0])[:-1]
-            return render_host(flat).reshape(*lead, size, size, 3)
-
-        return jax.pure_callback(call, shape, capture(state), vmap_method="expand_dims")
+    def observe(state):
+        sim = env.sim_state(state)
+        lead = np.shape(sim["qpos"])[:-1]
+        shape = jax.ShapeDtypeStruct((*lead, size, size, 3), jnp.uint8)
+        return jax.pure_callback(render_host, shape, sim, vmap_method="broadcast_all")
 
     return observe
 

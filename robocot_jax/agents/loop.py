@@ -15,7 +15,7 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
-from robocot_jax import replay
+from robocot_jax import parallel, replay
 from robocot_jax.agents import adapters
 from robocot_jax.agents.drqv2.agent import Agent
 from robocot_jax.agents.trainer import Programs
@@ -56,6 +56,7 @@ def build_programs(cfg: TrainConfig, check_memory: bool = True) -> Programs:
         success_spec=success_spec,
         observe=adapters.observe_fn(cfg, env),
         render_state=adapters.render_state_fn(env),
+        seed_mesh=parallel.SeedMesh.create(len(cfg.seeds)),  # seeds sharded over every device present
     )
 
 
@@ -66,13 +67,9 @@ def _check_finite(what: str, values: np.ndarray, seeds, frame: int, agent_step: 
     return None
 
 
-def _flat_frames(renderer, render_state) -> np.ndarray:
-    """render_state [S, N, T+1, ...] -> frames [S, N, T, H, W, 3] after each agent step."""
-    after = jax.tree.map(lambda x: np.asarray(x)[:, :, 1:], render_state)
-    s, n = jax.tree.leaves(after)[0].shape[:2]
-    flat = jax.tree.map(lambda x: x.reshape(s * n, *x.shape[2:]), after)
-    frames = renderer(flat)
-    return frames.reshape(s, n, *frames.shape[1:])
+def _frames_after_steps(renderer, render_state) -> np.ndarray:
+    """render_state [S, N, T+1, ...] -> frames [S, N, T, H, W, 3], the frame after each agent step."""
+    return renderer(jax.tree.map(lambda x: np.asarray(x)[:, :, 1:], render_state))
 
 
 def collect_episode(programs: Programs, ts, random: bool, rewarder, judge, renderer, timings: dict | None = None):
@@ -90,28 +87,33 @@ def collect_episode(programs: Programs, ts, random: bool, rewarder, judge, rende
         return value
 
     ts, traj = lap("rollout", programs.collect(ts, random))
-    frames = lap("render", _flat_frames(renderer, traj.render_state)) if renderer else None
-    rewards = lap("reward", rewarder(traj, frames))
-    judged = lap("judge", judge(traj.success_steps, None if frames is None else frames[:, :, -1]))
+    # the host side sees this process's seeds only (all of them on one host); results go back sharded
+    host = traj.replace(env_reward=parallel.local(traj.env_reward), success_steps=parallel.local(traj.success_steps))
+    frames = lap("render", _frames_after_steps(renderer, parallel.local(traj.render_state))) if renderer else None
+    rewards = lap("reward", rewarder(host, frames))
+    judged = lap("judge", judge(host.success_steps, None if frames is None else frames[:, :, -1]))
+    rewards, judged = programs.seed_mesh.from_local((rewards, judged), len(programs.cfg.seeds))
     return ts, traj, rewards, judged
 
 
 def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
     programs = build_programs(cfg)
     seeds = np.array(cfg.seeds)
-    ts = jax.jit(jax.vmap(programs.init_seed))(seeds)
+    ts = jax.jit(programs.over_seeds(programs.init_seed))(programs.seed_mesh.put(seeds))  # on its seed's device
     ckpt = Checkpointer(out / "checkpoints", cfg.keep_checkpoints)
     train_log, eval_log = MetricsLog(out, "train"), MetricsLog(out, "eval")
     counters = {"frames": 0, "next_eval": 0, "next_ckpt": cfg.checkpoint_every_frames}
+    main = parallel.is_main_process()
     if resume:
         ts, meta = ckpt.restore(ts)
         counters = meta["counters"]
-        train_log.truncate(counters["frames"])
-        eval_log.truncate(counters["frames"])
+        if main:
+            train_log.truncate(counters["frames"])
+            eval_log.truncate(counters["frames"])
         print(f"resumed {out} at frame {counters['frames']}")
     rewarder, reward_encoder, reward_desc = adapters.make_rewarder(cfg, programs.env)
     judge = adapters.make_success_judge(cfg, reward_encoder)
-    renderer = adapters.host_renderer(programs.env, cfg.render_size) if adapters.needs_frames(cfg) else None
+    renderer = adapters.host_renderer(programs.env, cfg.render_size, cfg.render_backend) if adapters.needs_frames(cfg) else None
     frames_per_iter = cfg.envs_per_seed * programs.episode_len * cfg.action_repeat
     print(f"task {cfg.task} | reward {reward_desc} | obs {cfg.obs} | seeds {list(cfg.seeds)} | "
           f"{cfg.frames} frames = {frames_per_iter} per iteration ({cfg.envs_per_seed} env(s)/seed x "
@@ -125,48 +127,55 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
         save({"stopped": message})
         raise NonFiniteError(f"{message}; checkpoint saved at frame {counters['frames']} in {out / 'checkpoints'}")
 
+    renderers = {}
+
     def evaluate():
         returns, traj = programs.evaluate(ts)
-        success = adapters.sim_success(cfg, traj.success_steps)  # eval success is the simulator's
+        success = adapters.sim_success(cfg, parallel.gather(traj.success_steps))  # eval success is the simulator's
+        returns = parallel.gather(returns)
+        if not main:
+            return float(success.mean())
         for i, seed in enumerate(cfg.seeds):
             eval_log.write({"frame": counters["frames"], "seed": int(seed), "success_rate": float(success[i].mean()),
                             "return": float(np.asarray(returns)[i].mean())})
         plot_success_curve(eval_log.rows(), out / "success_curve.png", f"{cfg.task} {cfg.method} {cfg.obs}")
         if cfg.video:
             try:
-                one = jax.tree.map(lambda x: np.asarray(x)[:1, :1], traj.render_state)
-                frames = _flat_frames(adapters.host_renderer(programs.env, cfg.render_size), one)[0, 0]
-                write_video(out / "videos" / f"eval_{counters['frames']:08d}", frames)
+                if "video" not in renderers:
+                    renderers["video"] = adapters.host_renderer(programs.env, cfg.render_size, cfg.render_backend)
+                first = jax.tree.map(lambda x: x[0, 0], parallel.local(traj.render_state))  # seed 0, episode 0
+                write_video(out / "videos" / f"eval_{counters['frames']:08d}", renderers["video"](first))
             except (ImportError, RuntimeError) as err:
                 print(f"no eval video: {err}")
         return float(success.mean())
 
     (out / "videos").mkdir(exist_ok=True)
-    bar = tqdm(total=cfg.frames, initial=counters["frames"], unit="frame", dynamic_ncols=True)
+    bar = tqdm(total=cfg.frames, initial=counters["frames"], unit="frame", dynamic_ncols=True, disable=not main)
     eval_success = float("nan")
     start, start_frames = time.time(), counters["frames"]
     if counters["frames"] >= counters["next_eval"]:
         eval_success = evaluate()
         counters["next_eval"] += cfg.eval_every_frames
     while counters["frames"] < cfg.frames:
-        step = int(np.asarray(ts.agent_step)[0])
+        step = int(parallel.local(ts.agent_step)[0])
         ts, traj, rewards, judged = collect_episode(programs, ts, counters["frames"] < cfg.seed_frames, rewarder,
                                                     judge, renderer)
-        if problem := _check_finite("reward", rewards, cfg.seeds, counters["frames"], step):
+        if problem := _check_finite("reward", parallel.gather(rewards), cfg.seeds, counters["frames"], step):
             stop(problem)
         ts = programs.store(ts, traj, rewards, judged)
         counters["frames"] += frames_per_iter
         row = {"frame": counters["frames"], "agent_step": step, "episode_env_return": float(traj.env_reward.sum(-1).mean()),
                "episode_reward": float(rewards.sum(-1).mean()), "judged_success": float(judged.mean()),
-               "success_buffer_episodes": float(np.asarray(ts.success.count).mean())}
+               "success_buffer_episodes": float(ts.success.count.mean())}
         if counters["frames"] >= cfg.seed_frames:
             ts, metrics = programs.train(ts)
-            for key, value in metrics.items():
+            for key, value in parallel.gather(metrics).items():
                 if problem := _check_finite(key, value, cfg.seeds, counters["frames"], step):
                     stop(problem)
                 row[key] = float(np.asarray(value).mean())
         fps = (counters["frames"] - start_frames) / max(time.time() - start, 1e-9)
-        train_log.write({**row, "frames_per_s": fps})
+        if main:  # logs once per run, not once per process
+            train_log.write({**row, "frames_per_s": fps})
         if counters["frames"] >= counters["next_eval"] or counters["frames"] >= cfg.frames:
             eval_success = evaluate()
             counters["next_eval"] += cfg.eval_every_frames

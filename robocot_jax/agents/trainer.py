@@ -79,32 +79,38 @@ class Programs:
             agent_step=jnp.zeros((), jnp.int32),
         )
 
-    def _rollout(self, agent_state, key, agent_step, num_envs: int, mode: str) -> Trajectory:
-        """mode: 'random' | 'sample' | 'eval' (policy mean)."""
+    def _rollout(self, agent_state, key, agent_step, num_envs: int, mode: str, random=False) -> Trajectory:
+        """mode 'eval': the policy mean; mode 'train': uniform random actions where `random`, else sampled."""
         k_reset, k_steps = jax.random.split(key)
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_reset, num_envs))
         frame = jax.vmap(self.observe)(env_state)
         stack = jnp.repeat(frame[:, None], self.replay_spec.frame_stack, axis=1)  # first frame repeated
         done = jnp.zeros((num_envs,), bool)
 
+        def repeat(carry, _):
+            """One env step of the action repeat (a scan, so the env step is compiled once)."""
+            env_state, action, reward, success_steps, terminal, done = carry
+            env_state = jax.vmap(self.env.step)(env_state, action)
+            reward = reward + jnp.where(done, 0.0, env_state.reward)
+            success_steps = success_steps + (env_state.success.astype(bool) & ~done).astype(jnp.int32)
+            # a time-limit `truncation` ends the episode but is bootstrapped through (discount 1)
+            terminal = terminal | (env_state.done.astype(bool) & ~env_state.truncation.astype(bool) & ~done)
+            return (env_state, action, reward, success_steps, terminal, done | env_state.done.astype(bool)), None
+
         def body(carry, step_key):
             env_state, stack, done, step = carry
-            if mode == "random":
-                action = jax.random.uniform(step_key, (num_envs, self.env.action_size), minval=-1.0, maxval=1.0)
-            else:
-                obs = replay.stack_channels(stack, frame.ndim - 1)
-                action = self.agent.act(agent_state, obs, step, step_key, deterministic=mode == "eval")
-            reward = jnp.zeros((num_envs,))
-            success_steps = jnp.zeros((num_envs,), jnp.int32)
+            k_random, k_policy = jax.random.split(step_key)
+            if mode == "eval":
+                action = self.agent.act(agent_state, replay.stack_channels(stack, frame.ndim - 1), step, k_policy, True)
+            else:  # `random` is traced, so collection compiles once for both phases
+                uniform = jax.random.uniform(k_random, (num_envs, self.env.action_size), minval=-1.0, maxval=1.0)
+                policy = self.agent.act(agent_state, replay.stack_channels(stack, frame.ndim - 1), step, k_policy, False)
+                action = jnp.where(random, uniform, policy)
             was_done = done
-            terminal = jnp.zeros((num_envs,), bool)
-            for _ in range(self.cfg.action_repeat):
-                env_state = jax.vmap(self.env.step)(env_state, action)
-                reward = reward + jnp.where(done, 0.0, env_state.reward)
-                success_steps = success_steps + (env_state.success.astype(bool) & ~done).astype(jnp.int32)
-                # a time-limit `truncation` ends the episode but is bootstrapped through (discount 1)
-                terminal = terminal | (env_state.done.astype(bool) & ~env_state.truncation.astype(bool) & ~done)
-                done = done | env_state.done.astype(bool)
+            zeros = jnp.zeros((num_envs,))
+            init = (env_state, action, zeros, zeros.astype(jnp.int32), zeros.astype(bool), done)
+            (env_state, _, reward, success_steps, terminal, done), _ = jax.lax.scan(
+                repeat, init, None, length=self.cfg.action_repeat)
             new_frame = jax.vmap(self.observe)(env_state)
             stack = jnp.concatenate([stack[:, 1:], new_frame[:, None]], axis=1)
             out = (new_frame, action, reward, success_steps, jnp.where(terminal & ~was_done, 0.0, 1.0),
@@ -127,12 +133,13 @@ class Programs:
             render_state=jax.tree.map(lambda a, b: env_major(time_major(a, b)), first_render, render),
         )
 
-    @partial(jax.jit, static_argnums=(0, 2))
-    def collect(self, ts: TrainingState, random: bool) -> tuple[TrainingState, Trajectory]:
+    @partial(jax.jit, static_argnums=0)
+    def collect(self, ts: TrainingState, random) -> tuple[TrainingState, Trajectory]:
+        """random: bool (traced) - uniform random actions (seed phase) instead of the sampled policy."""
+
         def one(ts):
             key, k_roll = jax.random.split(ts.key)
-            mode = "random" if random else "sample"
-            traj = self._rollout(ts.agent, k_roll, ts.agent_step, self.cfg.envs_per_seed, mode)
+            traj = self._rollout(ts.agent, k_roll, ts.agent_step, self.cfg.envs_per_seed, "train", random)
             steps = self.cfg.envs_per_seed * self.episode_len
             return ts.replace(key=key, agent_step=ts.agent_step + steps), traj
 

@@ -44,15 +44,17 @@ def _memory_bytes() -> tuple[int, str]:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, "host max RSS"
 
 
-def measure(cfg: TrainConfig, iters: int) -> dict:
+def measure(cfg: TrainConfig, iters: int, seed_mesh=None) -> dict:
+    """`seed_mesh` (robocot_jax.parallel.SeedMesh): the devices the seeds are sharded over (default: all)."""
     from robocot_jax.agents import adapters
     from robocot_jax.agents.loop import build_programs, collect_episode
 
     programs = build_programs(cfg)
-    ts = jax.jit(jax.vmap(programs.init_seed))(np.array(cfg.seeds))
+    programs = dataclasses.replace(programs, seed_mesh=seed_mesh or programs.seed_mesh)
+    ts = jax.jit(programs.over_seeds(programs.init_seed))(programs.seed_mesh.put(np.array(cfg.seeds)))
     rewarder, reward_encoder, _ = adapters.make_rewarder(cfg, programs.env)
     judge = adapters.make_success_judge(cfg, reward_encoder)
-    renderer = adapters.host_renderer(programs.env, cfg.render_size) if adapters.needs_frames(cfg) else None
+    renderer = adapters.host_renderer(programs.env, cfg.render_size, cfg.render_backend) if adapters.needs_frames(cfg) else None
     timings: dict = {}
     for i in range(iters + 1):  # the first iteration compiles and is not counted
         if i == 1:

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 
-from robocot_jax.envs.env import EnvConfig, MetaWorldEnv, State
-from robocot_jax.envs.tasks import PAPER10, TASKS, get_task
+from robocot_jax.utils.jax_setup import setup_rendering
+
+setup_rendering()  # MUJOCO_GL must be set before mujoco is first imported (below); keeps a user's choice
+
+from robocot_jax.envs.env import EnvConfig, MetaWorldEnv, State  # noqa: E402
+from robocot_jax.envs.tasks import PAPER10, TASKS, get_task  # noqa: E402
 
 __all__ = ["EnvConfig", "MetaWorldEnv", "State", "PAPER10", "TASKS", "make", "supported_tasks"]
 

@@ -75,6 +75,5 @@ class BatchedEnv:
         data = jax.tree.map(pick, fresh.data, state.data)
         info = jax.tree.map(pick, {k: v for k, v in fresh.info.items() if k != "final_obs"},
                             {k: v for k, v in state.info.items() if k != "final_obs"})
-        info["rng"] = jnp.where(done[:, None], fresh.info["rng"], state.info["rng"])
         info["final_obs"] = state.info["final_obs"]
         return state.replace(data=data, obs=pick(fresh.obs, state.obs), info=info)

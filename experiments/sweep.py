@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("config", help="a sweep config, e.g. experiments/configs/main.json")
     parser.add_argument("--out", default=None, help="sweep folder (default runs/sweeps/<config name>)")
     parser.add_argument("--dry-run", action="store_true", help="print the runs and their commands; run nothing")
+    parser.add_argument("--table-only", action="store_true",
+                        help="only (re)write OUT/results.csv from the run folders as they are; run nothing")
     parser.add_argument("--tasks", default=None, help="only these tasks (comma-separated)")
     parser.add_argument("--methods", default=None, help="only these methods (comma-separated)")
     parser.add_argument("--variants", default=None, help="only these variants (comma-separated)")
@@ -125,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.jobs < 1:
             raise ValueError(f"--jobs must be >= 1; got {args.jobs}")
         data = load_config(args.config)
-        out = Path(args.out or REPO / "runs" / "sweeps" / data["name"])
+        out = Path(args.out or REPO / "runs" / "sweeps" / data["name"]).resolve()  # train runs with cwd REPO
         specs = expand(data, out, split(args.tasks), split(args.methods), split(args.variants), parse_set(args.set))
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -143,6 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(specs)} runs in {data['name']!r}: {len(specs) - len(todo)} finished, {len(todo)} to run "
           f"({frames:,} env frames over all seeds); out {out}")
     if args.dry_run:
+        return 0
+    if args.table_only:
+        print(f"results table: {results.write_table(specs, out / 'results.csv')}")
         return 0
     deadline = time.time() + args.time_limit if args.time_limit > 0 else float("inf")
     failed = run_all(todo, args.jobs, split(args.gpus) or [], deadline)

@@ -78,3 +78,6 @@ def test_time_limit_starts_nothing_more_and_still_writes_the_table(tmp_path, cap
     assert capsys.readouterr().out.count("[time limit] not started") == 2
     table = results.read_table(out / "results.csv")
     assert len(table) == 4 and {r["status"] for r in table} == {"missing"} and {r["frame"] for r in table} == {None}
+    (out / "results.csv").unlink()
+    assert sweep.main([str(path), "--out", str(out), "--table-only"]) == 0  # rebuilt from the folders, nothing run
+    assert len(results.read_table(out / "results.csv")) == 4 and not (out / "fake-reach").exists()

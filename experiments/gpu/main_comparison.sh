@@ -6,12 +6,13 @@
 # sweep splits its memory).  After LIMIT seconds the sweep stops the runs (each resumes from its last
 # checkpoint, every 20k frames, when this script runs again) and writes the table; the report compares
 # methods at the last frame every run reached.
-# Usage: LIMIT=420 JOBS=12 OUT_DIR=$OUT bash experiments/gpu/main_comparison.sh
+# Usage: LIMIT=420 JOBS=12 OUT_DIR=$OUT bash experiments/gpu/main_comparison.sh   (TASKS=a,b METHODS=x,y pick a
+# subset; roboclip needs S3D weights, clip/liv CLIP weights under assets/encoders/, or those runs fail at start)
 set -uo pipefail
 source experiments/gpu/setup.sh
 SWEEP=${SWEEP:-runs/sweeps/main_gpu}
 python3 -m experiments.sweep experiments/configs/main.json --out "$SWEEP" \
-  --tasks drawer-open-v3,window-open-v3,door-open-v3 --jobs "${JOBS:-12}" --time-limit "${LIMIT:-420}" \
+  --tasks "${TASKS:-drawer-open-v3,window-open-v3,door-open-v3}" --methods "${METHODS:-robocot,roboclip,clip,liv}" --jobs "${JOBS:-12}" --time-limit "${LIMIT:-420}" \
   --set obs=state --set video=false --set checkpoint_every_frames=20000 --set keep_checkpoints=1
 python3 -m experiments.report "$SWEEP/results.csv" --out "$SWEEP/report" \
   --title "Main comparison slice on GPU (state obs, time-boxed; not the paper's full 1.1M-frame pixel runs)"

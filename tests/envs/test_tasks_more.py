@@ -4,8 +4,8 @@
   noisy-expert rollouts equal what MetaWorld's env returns (no MJX needed, so fast);
 * reset parity: same random vector -> our MJX reset observation within 1e-3 of MetaWorld's;
 * a short MJX run per task (one compiled batch of 4, shared with tests/envs/conftest.py): MetaWorld's
-  scripted expert succeeds in the first 3 episodes wherever MetaWorld's does, and the 4th, under 50 random actions, keeps the hand within
-  5 mm of MetaWorld's;
+  scripted expert succeeds in the first 3 episodes wherever MetaWorld's does, and the 4th, under 50 random
+  actions, keeps the hand within 5 mm of MetaWorld's (CI: one task, see CI_SHORT_RUN; slow: all);
 * slow: the expert's success rate over 20 seeded episodes within 500 steps is >= 0.9.
 """
 
@@ -68,7 +68,14 @@ def test_reset_obs_matches_metaworld(task_pair, name):
     assert parity.reset_obs_error(env, ref, vecs) <= 1e-3
 
 
-@pytest.mark.parametrize("name", sorted(TASKS))
+# Cold MJX compiles cost ~100 s of CPU per task on the 2-core CPU (window-open: 107 s user for its reset and
+# short-run tests), so CI runs this for the cheapest scene (4 contact pairs)
+# only; `pytest -m slow` (or the device) runs it for every task.
+CI_SHORT_RUN = ("faucet-open-v3",)
+
+
+@pytest.mark.parametrize("name", [n if n in CI_SHORT_RUN else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in sorted(TASKS)])
 def test_expert_succeeds_and_random_actions_track_metaworld(task_pair, name):
     env, ref, vecs = task_pair(name)
     expert, last = reference.expert_policy(name), len(vecs) - 1

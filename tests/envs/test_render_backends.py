@@ -130,7 +130,7 @@ def test_warp_frames_show_the_same_scene(drawer, reference_frames):
     """MJX-Warp's ray tracer (warp's CPU device here, CUDA on GPU hosts) against mujoco.Renderer.
 
     Its frames light the scene differently (and lack textures with warp < 1.12), so they are not equal; the
-    test checks orientation and that each warp frame is nearer the reference frame of its own state than of another reset's.
+    test checks orientation and that warp's frames change where the reference frames change.
     """
     model, states = drawer
     with make_renderer("warp", model, "corner2", SIZE, capacity=len(reference_frames), **MOVED) as renderer:
@@ -141,9 +141,12 @@ def test_warp_frames_show_the_same_scene(drawer, reference_frames):
     flipped = [mean_abs_diff(frames[i][::-1], reference_frames[i]) for i in range(len(frames))]
     print("warp vs renderer MAD per state", np.round(same, 1), "flipped", np.round(flipped, 1))
     assert np.mean(same) < np.mean(flipped)
-    # states 0 and 2 come from different resets (the drawer is elsewhere): each frame is nearer its own state
-    assert mean_abs_diff(frames[0], reference_frames[0]) < mean_abs_diff(frames[0], reference_frames[2])
-    assert mean_abs_diff(frames[2], reference_frames[2]) < mean_abs_diff(frames[2], reference_frames[0])
+    # the arm moves between states 0->1 and 2->3: warp's frames change where the reference frames change
+    for i, j in ((0, 1), (2, 3)):
+        changed_warp = np.abs(frames[i].astype(int) - frames[j]).sum(-1) > 30
+        changed_ref = np.abs(reference_frames[i].astype(int) - reference_frames[j]).sum(-1) > 30
+        iou = (changed_warp & changed_ref).sum() / max((changed_warp | changed_ref).sum(), 1)
+        assert iou > 0.1, (i, j, iou)  # measured 0.27 on warp's CPU device at 48x48
 
 
 def _has_cuda() -> bool:

@@ -5,9 +5,9 @@
     python experiments/gpu/s3d_vs_torchvision.py --quick      # CPU smoke run: 8 x 64^2, batches 1 2
 
 Ours: `encode_video` (uint8 [B, T, H, W, 3] in, preprocessing included, BN folded) in fp32 and bf16
-compute, with and without `merge_pointwise` (`--merge`).  torchvision: `torchvision.models.video.s3d(weights=None)`, eval, inference_mode, channels_last_3d,
-cudnn.benchmark, input already float [B, 3, T, H, W] on the device (its conversion is not timed: this favours
-torch), fp32 (cuDNN's default TF32 convs, as JAX's default precision) and bf16 autocast; `--torch-compile`
+compute, with and without `merge_pointwise` (`--merge`).  torchvision:
+`torchvision.models.video.s3d(weights=None)`, eval, inference_mode, channels_last_3d, cudnn.benchmark,
+input already float [B, 3, T, H, W] on the device (its conversion is not timed: this favours torch), fp32 (cuDNN's default TF32 convs, as JAX's default precision) and bf16 autocast; `--torch-compile`
 adds torch.compile rows.  The two nets are not the same architecture (torchvision's S3D has no gating and
 no space-to-depth) but do the same job at about the same cost; XLA's FLOP count of ours is printed.
 Each row: median of `--iters` timed calls after warm-up.  Prints one JSON object (and writes `--out`).
@@ -48,7 +48,8 @@ def time_ours(frames: int, size: int, batches: list[int], iters: int, merges: li
         encoder = make_encoder(S3DConfig(num_frames=frames, image_size=size, dtype=dtype, merge_pointwise=merge))
         params = jax.jit(encoder.init)(jax.random.PRNGKey(0))
         for batch in batches:
-            video = jax.random.randint(jax.random.PRNGKey(batch), (batch, frames, size, size, 3), 0, 256).astype(jnp.uint8)
+            shape = (batch, frames, size, size, 3)
+            video = jax.random.randint(jax.random.PRNGKey(batch), shape, 0, 256).astype(jnp.uint8)
             start = time.perf_counter()
             compiled = jax.jit(encoder.encode_video).lower(params, video).compile()
             compile_s = time.perf_counter() - start
@@ -57,7 +58,8 @@ def time_ours(frames: int, size: int, batches: list[int], iters: int, merges: li
             flops = float((cost or {}).get("flops", float("nan")))
             compiled(params, video).block_until_ready()  # warm-up
             seconds = _median_seconds(lambda: compiled(params, video).block_until_ready(), iters)
-            rows.append({"impl": "flax_s3dg", "dtype": dtype, "merge_pointwise": merge, "batch": batch, "clips_per_s": batch / seconds,
+            rows.append({"impl": "flax_s3dg", "dtype": dtype, "merge_pointwise": merge, "batch": batch,
+                         "clips_per_s": batch / seconds,
                          "ms_per_call": 1e3 * seconds, "compile_s": compile_s, "gflops_per_clip": flops / batch / 1e9,
                          "tflops_per_s": flops / seconds / 1e12})
             print(json.dumps(rows[-1]), file=sys.stderr)
@@ -78,7 +80,8 @@ def time_torchvision(frames: int, size: int, batches: list[int], iters: int, use
     for dtype, compiled in variants:
         net = torch.compile(model) if compiled else model
         for batch in batches:
-            video = torch.rand(batch, 3, frames, size, size, device=device).contiguous(memory_format=torch.channels_last_3d)
+            video = torch.rand(batch, 3, frames, size, size, device=device)
+            video = video.contiguous(memory_format=torch.channels_last_3d)
 
             def call():
                 with torch.inference_mode(), torch.autocast(device, torch.bfloat16, enabled=dtype == "bf16"):

@@ -25,8 +25,10 @@ from robocot_jax.encoders.checkpoint import check_keys, flatten_params, save_che
 
 # torch BatchNorm bookkeeping, not a weight.
 IGNORED_SUFFIXES = ("num_batches_tracked",)
-_LEAF_NAMES = {("params", "kernel"): "weight", ("params", "scale"): "weight", ("params", "embedding"): "weight",
-               ("params", "bias"): "bias", ("batch_stats", "mean"): "running_mean", ("batch_stats", "var"): "running_var"}
+_LEAF_NAMES = {
+    ("params", "kernel"): "weight", ("params", "scale"): "weight", ("params", "embedding"): "weight",
+    ("params", "bias"): "bias", ("batch_stats", "mean"): "running_mean", ("batch_stats", "var"): "running_var",
+}
 
 
 def _torch_layout(flax_path: str, shape: tuple[int, ...]) -> tuple[str, tuple[int, ...], Callable]:
@@ -42,12 +44,15 @@ def _torch_layout(flax_path: str, shape: tuple[int, ...]) -> tuple[str, tuple[in
     return key, tuple(shape), lambda a: a
 
 
-def state_dict_to_variables(state_dict: Mapping[str, np.ndarray], expected: Mapping[str, Any], *, source: str) -> dict[str, Any]:
+def state_dict_to_variables(
+    state_dict: Mapping[str, np.ndarray], expected: Mapping[str, Any], *, source: str
+) -> dict[str, Any]:
     """Map a torch state dict onto the Flax variables tree whose shapes `expected` gives; float32 numpy."""
     layouts = {path: _torch_layout(path, tuple(leaf.shape)) for path, leaf in flatten_params(expected).items()}
     by_key = {key: (path, shape, to_flax) for path, (key, shape, to_flax) in layouts.items()}
     given = {k: v for k, v in state_dict.items() if not k.endswith(IGNORED_SUFFIXES)}
-    check_keys({k: shape for k, (_, shape, _) in by_key.items()}, {k: tuple(v.shape) for k, v in given.items()}, what=source)
+    want = {k: shape for k, (_, shape, _) in by_key.items()}
+    check_keys(want, {k: tuple(v.shape) for k, v in given.items()}, what=source)
     flat = {path: np.ascontiguousarray(to_flax(np.asarray(given[key])).astype(np.float32))
             for key, (path, _, to_flax) in by_key.items()}
     return unflatten_params(flat)
@@ -71,7 +76,8 @@ def convert_s3d(weights: str | Path, dictionary: str | Path, out: str | Path) ->
 
     state_dict = find_state_dict(load_torch_checkpoint(weights), path=str(weights))
     embedding = state_dict.get("text_module.word_embd.weight")
-    config = S3DConfig(**({"vocab_size": int(embedding.shape[0])} if embedding is not None and embedding.ndim == 2 else {}))
+    rows = int(embedding.shape[0]) if embedding is not None and embedding.ndim == 2 else None
+    config = S3DConfig(**({"vocab_size": rows} if rows else {}))
     variables = state_dict_to_variables(state_dict, unfused_shapes(config), source=str(weights))
     vocab = load_word_list(dictionary)
     if len(vocab) + 1 > config.vocab_size:

@@ -59,7 +59,8 @@ class S3DConfig:
 
     def model(self, *, fused: bool = True) -> S3DG:
         merge = self.merge_pointwise and fused
-        return S3DG(self.embed_dim, self.vocab_size, self.word_dim, self.text_hidden, fused, merge, compute_dtype(self.dtype))
+        dtype = compute_dtype(self.dtype)
+        return S3DG(self.embed_dim, self.vocab_size, self.word_dim, self.text_hidden, fused, merge, dtype)
 
 
 class S3DTokenizer:
@@ -129,7 +130,8 @@ def random_variables(config: S3DConfig, key: jax.Array, *, randomize_batchnorm: 
     shapes = {path: tuple(leaf.shape) for path, leaf in flatten_params(unfused_shapes(config)).items()}
     total = sum(int(np.prod(shape)) for shape in shapes.values())
     normal_key, uniform_key = jax.random.split(key)
-    normal, uniform = jax.random.normal(normal_key, (total,)), jax.random.uniform(uniform_key, (total,), minval=0.5, maxval=1.5)
+    normal = jax.random.normal(normal_key, (total,))
+    uniform = jax.random.uniform(uniform_key, (total,), minval=0.5, maxval=1.5)
     out, start = {}, 0
     for path, shape in shapes.items():
         size, leaf_name = int(np.prod(shape)), path.rsplit("/", 1)[-1]

@@ -58,7 +58,8 @@ class STConv3D(nn.Module):
         else:
             stages = [(self.kernel_size, [pad_t, pad_h, pad_w])]
         for i, (kernel, padding) in enumerate(stages, start=1):
-            x = nn.Conv(self.features, kernel, padding=padding, use_bias=self.fused, dtype=self.dtype, name=f"conv{i}")(x)
+            x = nn.Conv(self.features, kernel, padding=padding, use_bias=self.fused, dtype=self.dtype,
+                        name=f"conv{i}")(x)
             if not self.fused:
                 x = nn.BatchNorm(use_running_average=True, epsilon=BN_EPSILON, dtype=self.dtype, name=f"bn{i}")(x)
             x = nn.relu(x)
@@ -140,7 +141,8 @@ class InceptionBlock(nn.Module):
                 raise ValueError("InceptionBlock.merge_pointwise needs fused=True (BatchNorm folded into the convs)")
             b0, b1, b2 = self._merged_pointwise(x, [("conv_b0", c0), ("conv_b1_a", c1a), ("conv_b2_a", c2a)])
         else:
-            b0, b1, b2 = (conv(c, point, name=n)(x) for n, c in (("conv_b0", c0), ("conv_b1_a", c1a), ("conv_b2_a", c2a)))
+            heads = (("conv_b0", c0), ("conv_b1_a", c1a), ("conv_b2_a", c2a))
+            b0, b1, b2 = (conv(c, point, name=n)(x) for n, c in heads)
         branches = [
             b0,
             conv(c1b, name="conv_b1_b", **sep)(b1),
@@ -188,7 +190,9 @@ class S3DG(nn.Module):
 
     def setup(self) -> None:
         conv = functools.partial(STConv3D, fused=self.fused, dtype=self.dtype)
-        block = functools.partial(InceptionBlock, fused=self.fused, merge_pointwise=self.merge_pointwise, dtype=self.dtype)
+        block = functools.partial(
+            InceptionBlock, fused=self.fused, merge_pointwise=self.merge_pointwise, dtype=self.dtype
+        )
         # torch pads (1, 2, 2) both sides and drops the first output in T, H, W: the same as (0,1), (1,2), (1,2).
         self.conv1 = conv(64, (2, 4, 4), padding=((0, 1), (1, 2), (1, 2)))
         self.conv_2b = conv(64, (1, 1, 1))

@@ -16,7 +16,8 @@ from robocot_jax.encoders.checkpoint import flatten_params
 from robocot_jax.encoders.convert import main as convert_main
 from robocot_jax.encoders.convert import state_dict_to_variables
 from robocot_jax.encoders.preprocess import preprocess_frames
-from robocot_jax.encoders.s3d import S3DConfig, S3DTokenizer, fold_batchnorm, make_encoder, random_variables, unfused_shapes
+from robocot_jax.encoders.s3d import (S3DConfig, S3DTokenizer, fold_batchnorm, make_encoder, random_variables,
+                                      unfused_shapes)
 from robocot_jax.encoders.s3d_model import S3DG, max_pool_tf_same, space_to_depth
 from s3d_torch_checkpoint_writer import to_torch_state_dict, write_torch_zip
 
@@ -48,7 +49,8 @@ def converted(tmp_path_factory, unfused):
     write_torch_zip(folder / "s3d_howto100m.pth", {"state_dict": {f"module.{k}": v for k, v in state.items()}})
     np.save(folder / "s3d_dict.npy", np.array([f"word{i}" for i in range(TINY.vocab_size - 1)]))
     out = folder / "flax"
-    args = ["s3d", "--weights", str(folder / "s3d_howto100m.pth"), "--dict", str(folder / "s3d_dict.npy"), "--out", str(out)]
+    args = ["s3d", "--weights", str(folder / "s3d_howto100m.pth"), "--dict", str(folder / "s3d_dict.npy"),
+            "--out", str(out)]
     assert convert_main(args) == 0
     return out
 
@@ -147,7 +149,8 @@ def test_key_check_lists_every_missing_extra_and_misshaped_key(unfused):
 def test_converter_cli_reports_bad_input(tmp_path, capsys):
     write_torch_zip(tmp_path / "w.pth", {"state_dict": {"fc.weight": np.zeros((512, 1024), np.float32)}})
     np.save(tmp_path / "d.npy", np.array(["a"]))
-    args = ["s3d", "--weights", str(tmp_path / "w.pth"), "--dict", str(tmp_path / "d.npy"), "--out", str(tmp_path / "o")]
+    args = ["s3d", "--weights", str(tmp_path / "w.pth"), "--dict", str(tmp_path / "d.npy"),
+            "--out", str(tmp_path / "o")]
     assert convert_main(args) == 2
     assert "missing keys (" in capsys.readouterr().err and not (tmp_path / "o").exists()
     args[2] = str(tmp_path / "absent.pth")

@@ -17,7 +17,6 @@ part() {  # part NAME LIMIT CMD... : run with a time limit, stdout -> $OUT/NAME.
 part env 150 python3 -m robocot_jax.bench env --tasks drawer-open-v3 --batch 1024 4096 8192 --steps 100 --metaworld-steps 500 --json
 part env 90 python3 -m robocot_jax.bench env --tasks button-press-topdown-v3,door-open-v3,soccer-v3 --batch 4096 --steps 100 --metaworld-steps 300 --json
 part reward 50 python3 -m robocot_jax.bench reward --encoder default --dtype bf16 --json
-part reward 60 python3 -m robocot_jax.bench reward --encoder s3d --dtype bf16 --json
-part s3d_vs_torch 90 python3 experiments/gpu/s3d_vs_torchvision.py --batches 8 32 --iters 10 --merge on
+part s3d_vs_torch 150 python3 experiments/gpu/s3d_vs_torchvision.py --batches 8 32 --iters 10 --merge on
 part train_bench 120 python3 -m robocot_jax.bench train --method oracle --obs state --seeds 1,8,32 --iters 2 --json
 log "done"

@@ -80,6 +80,6 @@ def test_quick_profile_dry_run(tmp_path, capsys):
     quick = CONFIGS[[p.stem for p in CONFIGS].index("quick")]
     assert sweep.main([str(quick), "--dry-run", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "3 runs in 'quick': 0 finished, 3 to run" in out
-    assert out.count("-m robocot_jax.train --task drawer-open-v3") == 3
+    assert "6 runs in 'quick': 0 finished, 6 to run" in out
+    assert out.count("-m robocot_jax.train --task drawer-open-v3") == 3 and out.count("--task fake-reach") == 3
     assert not any(tmp_path.iterdir())  # a dry run writes nothing

@@ -8,7 +8,6 @@ XLA reads `--xla_force_host_platform_device_count` when the backend starts, so t
 runs this file as a script in a subprocess with 4 CPU devices.
 """
 
-import dataclasses
 import json
 import os
 import subprocess
@@ -42,7 +41,7 @@ def train_two_iterations(seeds, devices):
 
     cfg = tiny_config(seeds)
     mesh = parallel.SeedMesh.create(len(seeds), devices)
-    programs = dataclasses.replace(build_programs(cfg), seed_mesh=mesh)
+    programs = build_programs(cfg, seed_mesh=mesh)
     ts = jax.jit(programs.over_seeds(programs.init_seed))(mesh.put(np.array(seeds)))
     for random in (True, False):
         ts, traj = programs.collect(ts, random)

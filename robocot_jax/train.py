@@ -36,6 +36,9 @@ SHORT_RUN = TrainConfig(
 def parse_args(argv: list[str]) -> tuple[TrainConfig, Path, bool]:
     parser = argparse.ArgumentParser(prog="python -m robocot_jax.train", description=__doc__.split("\n")[0])
     parser.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
+    parser.add_argument("--distributed", action="store_true",
+                        help="jax.distributed.initialize() from JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, "
+                             "JAX_PROCESS_ID (or SLURM/MPI); seeds are sharded over every process's devices")
     add_config_args(parser)
     args = parser.parse_args(argv)
     if args.resume:
@@ -53,8 +56,15 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    from robocot_jax import parallel
     from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
 
+    if "--distributed" in argv:
+        try:
+            parallel.initialize_distributed()
+        except ValueError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     setup_rendering()
     enable_compilation_cache()
     from robocot_jax.agents.loop import NonFiniteError, train_run
@@ -65,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {out} already has checkpoints; pass --resume {out} or another --out", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    save_json(validate(cfg), out / "config.json")
+    if parallel.is_main_process():  # once per run, not once per process
+        save_json(validate(cfg), out / "config.json")
     start = time.time()
     try:
         summary = train_run(cfg, out, resume=resume)

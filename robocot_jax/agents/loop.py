@@ -29,7 +29,8 @@ class NonFiniteError(RuntimeError):
     """A loss or reward became NaN/inf; the message names the frame, agent step and seed(s)."""
 
 
-def build_programs(cfg: TrainConfig, check_memory: bool = True) -> Programs:
+def build_programs(cfg: TrainConfig, check_memory: bool = True, seed_mesh: parallel.SeedMesh | None = None) -> Programs:
+    """`seed_mesh`: the devices the seeds are sharded over (default: every device of every process)."""
     env = adapters.make_env(cfg)
     steps = adapters.episode_len(cfg, env)
     pixels = cfg.obs == "pixels"
@@ -56,7 +57,7 @@ def build_programs(cfg: TrainConfig, check_memory: bool = True) -> Programs:
         success_spec=success_spec,
         observe=adapters.observe_fn(cfg, env),
         render_state=adapters.render_state_fn(env),
-        seed_mesh=parallel.SeedMesh.create(len(cfg.seeds)),  # seeds sharded over every device present
+        seed_mesh=seed_mesh or parallel.SeedMesh.create(len(cfg.seeds)),
     )
 
 

@@ -49,8 +49,7 @@ def measure(cfg: TrainConfig, iters: int, seed_mesh=None) -> dict:
     from robocot_jax.agents import adapters
     from robocot_jax.agents.loop import build_programs, collect_episode
 
-    programs = build_programs(cfg)
-    programs = dataclasses.replace(programs, seed_mesh=seed_mesh or programs.seed_mesh)
+    programs = build_programs(cfg, seed_mesh=seed_mesh)
     ts = jax.jit(programs.over_seeds(programs.init_seed))(programs.seed_mesh.put(np.array(cfg.seeds)))
     rewarder, reward_encoder, _ = adapters.make_rewarder(cfg, programs.env)
     judge = adapters.make_success_judge(cfg, reward_encoder)

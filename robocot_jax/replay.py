@@ -60,7 +60,10 @@ class ReplayState:
 def available_bytes() -> tuple[int, str]:
     """Memory replay may use: the accelerator's bytes_limit, else host RAM; with what it is."""
     device = jax.local_devices()[0]  # jax.devices()[0] belongs to process 0 under jax.distributed
-    stats = device.memory_stats() if hasattr(device, "memory_stats") else None
+    try:
+        stats = device.memory_stats() if hasattr(device, "memory_stats") else None
+    except RuntimeError:  # XlaRuntimeError: CPU devices of a jax.distributed process have no stats
+        stats = None
     if stats and stats.get("bytes_limit"):
         return int(stats["bytes_limit"]), f"{device.device_kind} memory"
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"), "host RAM"

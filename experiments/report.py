@@ -8,7 +8,7 @@ Per sweep in the tables:
                        ratio RoboCoT / RoboCLIP of the averages over tasks (the paper: 5.4x), and for every
                        column its encoder, the encoder's weights/training split, judge, frames and status.
 Std is over seeds (population std, ddof 0).  "Final" is the eval at the last frame every run of the sweep
-reached (the target when all finished), so time-boxed partial runs are compared at equal frames.
+of the task reached (the target when all finished), so time-boxed partial runs are compared at equal frames.
 """
 
 from __future__ import annotations
@@ -47,12 +47,13 @@ def common_frame(rows: list[dict]) -> int | None:
 
 
 def final_success(rows: list[dict]) -> dict[tuple[str, str], list[float]]:
-    """(task, label) -> each seed's success at `common_frame` (= the target frames when every run
+    """(task, label) -> each seed's success at the task's `common_frame` (= the target frames when every run
     finished), so methods are compared after the same number of frames; seeds without evals are absent."""
-    variants, at = {r["variant"] for r in rows}, common_frame(rows)
+    variants = {r["variant"] for r in rows}
+    at = {t: common_frame([r for r in rows if r["task"] == t]) for t in {r["task"] for r in rows}}
     out = defaultdict(list)
     for r in rows:
-        if r["frame"] is not None and r["frame"] == at:
+        if r["frame"] is not None and r["frame"] == at[r["task"]]:
             out[(r["task"], label(r, variants))].append(r["success_rate"])
     return dict(out)
 
@@ -124,8 +125,8 @@ def sweep_markdown(name: str, rows: list[dict]) -> list[str]:
     variants = {r["variant"] for r in rows}
     labels = list(dict.fromkeys(label(r, variants) for r in rows))
     seeds = sorted({r["seed"] for r in rows})
-    at = common_frame(rows)
-    lines = [f"## {name}", "", f"Eval success (%) at frame {'—' if at is None else f'{at:,}'} (the last frame every run reached), mean ± std "
+    frames_at = ", ".join(f"{t} {common_frame([r for r in rows if r['task'] == t])}" for t in tasks)
+    lines = [f"## {name}", "", f"Eval success (%) at the last frame every run of the task reached ({frames_at}), mean ± std "
              f"over seeds {seeds}; encoder, its weights (training split) and judge per column below.", "",
              "| task | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for task in tasks:
@@ -188,7 +189,7 @@ def plot_final_bars(name: str, rows: list[dict], path: Path) -> None:
         ax.bar(np.arange(len(tasks)) + i * width, [np.mean(v) if v else 0 for v in values], width,
                yerr=[np.std(v) if v else 0 for v in values], capsize=2, label=lab, color=f"C{i}")
     ax.set_xticks(np.arange(len(tasks)) + width * (len(labels) - 1) / 2, tasks, rotation=30, ha="right", fontsize=8)
-    ax.set(ylabel="success rate", ylim=(0, 1.05), title=f"{name}: success at frame {common_frame(rows)}, mean ± 1 std over seeds")
+    ax.set(ylabel="success rate", ylim=(0, 1.05), title=f"{name}: success at each task's common last frame, mean ± 1 std over seeds")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

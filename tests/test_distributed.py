@@ -72,7 +72,7 @@ def run_two_processes(args: list[str], timeout: float) -> list[subprocess.Comple
     return results
 
 
-@pytest.mark.slow  # not yet seen passing: on the shared 2-core CPU two cold processes ran past 420 s
+@pytest.mark.slow  # passed by hand (same worker pair, ~5.5 min wall on the shared 2-core CPU: over the CI budget)
 def test_two_processes_shard_seeds_and_match_a_lone_seed():
     results = run_two_processes([sys.executable, __file__, "programs"], timeout=420)
     for r in results:

@@ -2,6 +2,13 @@
 # Source on the GPU machine (no network): installs the carried wheels (wheels/, made with
 # `pip download --python-version 3.12 ...`) and the carried GL loaders (.gl/), and sets rendering to EGL.
 # Usage: source experiments/gpu/setup.sh
+# Make the carried files here first (this machine, ignored by git):
+#   pip download --no-deps --only-binary=:all: --python-version 3.12 --platform manylinux2014_x86_64 \
+#     --platform manylinux_2_17_x86_64 --platform manylinux_2_28_x86_64 -d wheels \
+#     mujoco==3.6.0 mujoco-mjx==3.6.0 metaworld==3.1.1 gymnasium farama-notifications trimesh glfw
+#   pip download ... --platform manylinux_2_28_x86_64 -d /tmp/warpdl warp-lang==1.11.1, then
+#   split -b 46M -d the wheel into wheels_warp/p0/warp_part_00, p1/warp_part_01, p2/warp_part_02
+#   .gl/: the device README's apt-get download of libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2
 for f in .gl/*.deb; do [ -f "$f" ] && dpkg -x "$f" /; done
 ldconfig 2>/dev/null || true
 python3 -m pip install -q --no-deps --no-index wheels/*.whl 2>&1 | tail -2

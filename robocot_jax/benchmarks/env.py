@@ -1,6 +1,7 @@
 """Env throughput: our MJX env (jit + vmap + scan) vs MetaWorld's gym env on one thread, same run.
 
     python -m robocot_jax.bench env --tasks drawer-open-v3 --batch 1 64 --steps 100 --json
+    python -m robocot_jax.bench env --backend jax warp --batch 4096 --json     (warp: CUDA GPU + warp-lang)
 
 Env steps are agent steps (each = frame_skip physics steps). Ours: `--steps` steps of `vmap(env.step)`
 under uniform random actions inside one `lax.scan`, timed after compilation (compile time reported
@@ -19,6 +20,7 @@ def add_args(parser) -> None:
     parser.add_argument("--steps", type=int, default=100, help="env steps per env inside the timed scan")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--metaworld-steps", type=int, default=1000)
+    parser.add_argument("--backend", nargs="+", default=["jax"], help="physics backends to time: jax, warp")
     parser.add_argument("--json", action="store_true")
 
 
@@ -45,13 +47,13 @@ def metaworld_steps_per_second(name: str, steps: int, seed: int = 0) -> float:
     return steps / elapsed
 
 
-def ours_steps_per_second(name: str, batch: int, steps: int, repeats: int) -> dict:
-    """(env steps/s, compile seconds) for `batch` envs of our MJX env."""
+def ours_steps_per_second(name: str, batch: int, steps: int, repeats: int, backend: str = "jax") -> dict:
+    """(env steps/s, compile seconds) for `batch` envs of our MJX env on physics `backend`."""
     import jax
 
     from robocot_jax import envs
 
-    env = envs.make(name)
+    env = envs.make(name, backend=backend)
     step = jax.vmap(env.step)
 
     def rollout(state, key):
@@ -78,6 +80,7 @@ def ours_steps_per_second(name: str, batch: int, steps: int, repeats: int) -> di
 def run(args) -> int:
     import jax
 
+    from robocot_jax.envs import physics
     from robocot_jax.envs.check import parse_tasks
     from robocot_jax.envs.tasks import TASKS
     from robocot_jax.utils.jax_setup import enable_compilation_cache
@@ -86,6 +89,8 @@ def run(args) -> int:
     if min(args.batch) < 1 or args.steps < 1 or args.repeats < 1 or args.metaworld_steps < 1:
         raise SystemExit(f"--batch, --steps, --repeats, --metaworld-steps must be >= 1; got {args.batch}, "
                          f"{args.steps}, {args.repeats}, {args.metaworld_steps}")
+    for backend in args.backend:
+        physics.check_backend(backend)
     device = f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}"
     rows = []
     for name in parse_tasks(args.tasks):
@@ -93,16 +98,17 @@ def run(args) -> int:
             print(json.dumps({"task": name, "status": "not registered"}) if args.json else f"{name}: not registered")
             continue
         mw = metaworld_steps_per_second(name, args.metaworld_steps)
-        for batch in args.batch:
-            ours = ours_steps_per_second(name, batch, args.steps, args.repeats)
-            row = {"task": name, "batch": batch, "steps": args.steps, "ours_steps_per_s": round(ours["steps_per_s"], 1),
+        for backend, batch in [(b, n) for b in args.backend for n in args.batch]:
+            ours = ours_steps_per_second(name, batch, args.steps, args.repeats, backend)
+            row = {"task": name, "backend": backend, "batch": batch, "steps": args.steps,
+                   "ours_steps_per_s": round(ours["steps_per_s"], 1),
                    "compile_s": round(ours["compile_s"], 1), "metaworld_steps_per_s": round(mw, 1),
                    "ratio": round(ours["steps_per_s"] / mw, 3), "device": device, "jax": jax.__version__}
             rows.append(row)
             if args.json:
                 print(json.dumps(row), flush=True)
             else:
-                print(f"{name:26s} batch {batch:6d}  ours {row['ours_steps_per_s']:10.1f} env steps/s  "
+                print(f"{name:26s} {backend:4s} batch {batch:6d}  ours {row['ours_steps_per_s']:10.1f} env steps/s  "
                       f"metaworld {mw:8.1f}/s  ratio {row['ratio']:7.3f}  compile {row['compile_s']:.1f}s  {device}",
                       flush=True)
     return 0

@@ -2,7 +2,7 @@
 # Session 2, GPU call 1 (issues 2 and 4): env steps/s of the JAX physics backend at 4,096/8,192 envs with
 # MetaWorld's same-machine rate; train frames/s with 16 envs per seed (1 and 8 seeds); then issue 4's oracle
 # learning check, drawer-close-v3 and button-press-topdown-v3 side by side (two processes share the GPU).
-# Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_f.sh
+# Usage (repo root, GPU machine): OUT=/path [SKIP_ENV=1] bash experiments/gpu/session_f.sh
 set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_f}; mkdir -p "$OUT"
@@ -15,7 +15,7 @@ part() {  # part NAME LIMIT CMD... : stdout -> $OUT/NAME.jsonl, stderr tail -> l
 }
 log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader)"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.85
-part env "${ENV_LIMIT:-140}" python3 -m robocot_jax.bench env --tasks drawer-open-v3 --batch 4096 8192 --steps 200 \
+[ "${SKIP_ENV:-0}" = 1 ] || part env "${ENV_LIMIT:-140}" python3 -m robocot_jax.bench env --tasks drawer-open-v3 --batch 4096 8192 --steps 200 \
   --repeats 2 --metaworld-steps 500 --json
 part train_bench "${BENCH_LIMIT:-90}" python3 -m robocot_jax.bench train --method oracle --obs state --seeds 1,8 \
   --envs-per-seed 16 --iters 2 --json

@@ -41,6 +41,7 @@ def time_ours(frames: int, size: int, batches: list[int], iters: int, merges: li
     import jax
     import jax.numpy as jnp
 
+    from robocot_jax.benchmarks.reward import flops_of
     from robocot_jax.encoders.s3d import S3DConfig, make_encoder
 
     rows = []
@@ -51,11 +52,10 @@ def time_ours(frames: int, size: int, batches: list[int], iters: int, merges: li
             shape = (batch, frames, size, size, 3)
             video = jax.random.randint(jax.random.PRNGKey(batch), shape, 0, 256).astype(jnp.uint8)
             start = time.perf_counter()
-            compiled = jax.jit(encoder.encode_video).lower(params, video).compile()
+            lowered = jax.jit(encoder.encode_video).lower(params, video)
+            compiled = lowered.compile()
             compile_s = time.perf_counter() - start
-            cost = compiled.cost_analysis()
-            cost = cost[0] if isinstance(cost, (list, tuple)) else cost
-            flops = float((cost or {}).get("flops", float("nan")))
+            flops = flops_of(lowered)  # pre-optimisation HLO: counts the convs cuDNN hides on GPU
             compiled(params, video).block_until_ready()  # warm-up
             seconds = _median_seconds(lambda: compiled(params, video).block_until_ready(), iters)
             rows.append({"impl": "flax_s3dg", "dtype": dtype, "merge_pointwise": merge, "batch": batch,

@@ -99,8 +99,11 @@ def episode_reward_fn(encoder, positives, negatives, encode_chunk: int):
     return jax.jit(fn), prompts, cfg
 
 
-def flops_of(compiled) -> float:
-    cost = compiled.cost_analysis()
+def flops_of(lowered) -> float:
+    """FLOPs of a jitted call from its *lowered* (pre-optimisation) HLO: device-independent, and it counts
+    convolutions, which the GPU's compiled module hides in cuDNN custom calls (there, the compiled module's
+    cost analysis gave 0.44 GFLOP per 32x224^2 S3D clip instead of 69.9)."""
+    cost = lowered.cost_analysis()
     if isinstance(cost, (list, tuple)):
         cost = cost[0] if cost else {}
     return float((cost or {}).get("flops", float("nan")))
@@ -156,11 +159,12 @@ def run(args: argparse.Namespace) -> int:
         clips = jax.random.randint(jax.random.fold_in(key, batch), (batch, frames_per_item, size, size, 3),
                                    0, 256, jnp.int32).astype(jnp.uint8)
         start = time.perf_counter()
-        compiled = fn.lower(params, *text_args, clips).compile()
+        lowered = fn.lower(params, *text_args, clips)
+        compiled = lowered.compile()
         compile_s = time.perf_counter() - start
         seconds = median_seconds(lambda: compiled(params, *text_args, clips), args.iters)
         windows_total = batch * windows_per_item
-        flops = flops_of(compiled) / windows_total
+        flops = flops_of(lowered) / windows_total
         rows.append({
             "encoder": args.encoder, "dtype": args.dtype, "batch": batch, "frames_per_window": encoder.num_frames,
             "episode_steps": args.episode_steps, "size": size, "windows_per_s": windows_total / seconds,

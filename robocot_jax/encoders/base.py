@@ -37,6 +37,19 @@ class Encoder:
     min_size: int = 32  # smallest H/W accepted
 
 
+
+def nce_temperature(encoder: Encoder, params: Params):
+    """τ for softmax/NCE over `encoder`'s similarities (eq. 3, the encoder judge): 1 for raw dot products (the
+    paper's τ = 1 with VideoCLIP/S3D); for cosine encoders the model's own learned temperature 1/exp(logit_scale)
+    (capped at scale 100 as in CLIP training), else 0.01. At τ = 1, cosines in [-1, 1] squeeze eq. 3 into a
+    narrow band; the learned scale is what the encoder's contrastive training calibrated."""
+    if encoder.similarity == "dot":
+        return 1.0
+    if isinstance(params, dict) and "logit_scale" in params:
+        return 1.0 / jnp.exp(jnp.clip(jnp.asarray(params["logit_scale"], jnp.float32), 0.0, jnp.log(100.0)))
+    return 0.01
+
+
 def check_frames(frames: jnp.ndarray, *, num_frames: int | None, min_size: int, name: str) -> None:
     """Raise ValueError naming the expected layout when frames are not uint8 [B, T, H, W, 3]."""
     shape = tuple(frames.shape)

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from robocot_jax.encoders.base import Encoder, check_frames
+from robocot_jax.encoders.base import Encoder, check_frames, nce_temperature
 from robocot_jax.planner.library import get_prompts
 
 
@@ -112,7 +112,7 @@ class EncoderJudge(BaseJudge):
             raise ValueError(f"encoder judge: threshold must be in (0, 1); got {threshold!r}")
         if encoder.similarity not in ("dot", "cosine"):
             raise ValueError(f"encoder judge: similarity must be 'dot' or 'cosine'; got {encoder.similarity!r}")
-        self.temperature = temperature or (1.0 if encoder.similarity == "dot" else 0.01)
+        self.temperature = temperature or float(nce_temperature(encoder, params))
         if self.temperature <= 0:
             raise ValueError(f"encoder judge: temperature must be > 0; got {temperature!r}")
         if batch_size < 1:

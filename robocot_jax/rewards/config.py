@@ -1,4 +1,5 @@
-"""`RewardConfig`: which reward, with the paper's defaults (RoboCoT eq. 3: τ = 1, W = 30, S = 16)."""
+"""`RewardConfig`: which reward, with the paper's defaults (RoboCoT eq. 3: W = 30, S = 16, τ = 1 for its
+dot-product encoder; cosine encoders get their own τ, see `temperature`)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,9 @@ class RewardConfig:
     method: robocot (eq. 3, windowed NCE) | roboclip (episode video-text similarity at the last step) |
         clip (VLM-RM goal-baseline projection, per frame) | liv (frame-text cosine, per frame) |
         oracle (MetaWorld's dense reward).
-    temperature: τ of eq. 3.  window, stride: W frames per window, S steps per window (robocot).
+    temperature: τ of eq. 3; 0 (default) = the encoder's own (`encoders.base.nce_temperature`: 1 for dot-product
+        encoders as in the paper, the learned 1/exp(logit_scale) for cosine encoders such as the embedded
+        default, 0.06 for the shipped one).  window, stride: W frames per window, S steps per window (robocot).
     use_failure_prompts: False drops z− (ablation "no failure guidance"): the window reward becomes
         max_+ s(z_v, z+), the best raw positive similarity (eq. 3 with no negatives would be 1 everywhere).
     use_decomposition: False replaces the chain-of-thought positives by the coarse instruction (ablation
@@ -28,7 +31,7 @@ class RewardConfig:
     """
 
     method: str = "robocot"
-    temperature: float = 1.0
+    temperature: float = 0.0
     window: int = 30
     stride: int = 16
     use_failure_prompts: bool = True
@@ -41,8 +44,9 @@ class RewardConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"RewardConfig.method must be one of {METHODS}; got {self.method!r}")
-        if not self.temperature > 0:
-            raise ValueError(f"RewardConfig.temperature must be > 0; got {self.temperature}")
+        if not self.temperature >= 0:
+            raise ValueError(f"RewardConfig.temperature must be > 0, or 0 for the encoder's default; "
+                             f"got {self.temperature}")
         if self.stride < 1 or self.window < self.stride:
             raise ValueError(f"RewardConfig needs 1 <= stride <= window (each window must cover the steps it is "
                              f"given); got window={self.window}, stride={self.stride}")

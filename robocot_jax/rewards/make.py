@@ -20,7 +20,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from robocot_jax.encoders.base import Encoder, Params
+from robocot_jax.encoders.base import Encoder, Params, nce_temperature
 from robocot_jax.rewards import formulas, windows
 from robocot_jax.rewards.config import RewardConfig
 from robocot_jax.rewards.prompts import PromptEmbeddings
@@ -62,7 +62,7 @@ def _robocot(cfg, encoder, params, prompts, frames, valid):
     pos = formulas.similarity(z, positives, encoder.similarity)
     if cfg.use_failure_prompts:
         neg = formulas.similarity(z, prompts.negatives, encoder.similarity)
-        per_window = formulas.robocot_nce(pos, neg, cfg.temperature)
+        per_window = formulas.robocot_nce(pos, neg, cfg.temperature or nce_temperature(encoder, params))
     else:
         per_window = formulas.max_positive(pos)
     return per_window[:, windows.step_window_index(t, cfg.stride)]

@@ -172,3 +172,20 @@ def test_robocot_with_small_encoder_bf16_batched():
     got = np.asarray(fn(frames, jnp.zeros((2, 2, 20)), valid))
     assert got.shape == (2, 2, 20) and np.all(np.isfinite(got))
     assert np.all((got > 0) & (got < 1) | ~np.asarray(valid)) and np.all(got[~np.asarray(valid)] == 0)
+
+
+def test_robocot_default_temperature_follows_the_encoder():
+    # τ = 0 means the encoder's own: 1 for dot products (the paper's); for cosine encoders 1/exp(logit_scale)
+    # from the params (capped at scale 100), else 0.01.
+    from robocot_jax.encoders.base import nce_temperature
+
+    assert nce_temperature(fake_encoder(1), {}) == 1.0 and nce_temperature(fake_encoder(1, "cosine"), {}) == 0.01
+    assert float(nce_temperature(fake_encoder(1, "cosine"), {"logit_scale": np.log(20.0)})) == pytest.approx(0.05)
+    assert float(nce_temperature(fake_encoder(1, "cosine"), {"logit_scale": np.log(1e4)})) == pytest.approx(0.01)
+    cfg = dict(window=3, stride=2)
+    dot = run(RewardConfig(**cfg), fake_encoder(1), COT)
+    np.testing.assert_allclose(dot, run(RewardConfig(**cfg, temperature=1.0), fake_encoder(1), COT), rtol=1e-6)
+    cos = run(RewardConfig(**cfg), fake_encoder(1, "cosine"), COT)
+    np.testing.assert_allclose(cos, run(RewardConfig(**cfg, temperature=0.01), fake_encoder(1, "cosine"), COT),
+                               rtol=1e-6)
+    assert not np.allclose(cos, run(RewardConfig(**cfg, temperature=1.0), fake_encoder(1, "cosine"), COT))

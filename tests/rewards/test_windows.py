@@ -55,8 +55,8 @@ def test_config_rejects_bad_values():
         RewardConfig(window=8, stride=16)
     with pytest.raises(ValueError, match="method must be one of"):
         RewardConfig(method="vip")
-    with pytest.raises(ValueError, match="temperature must be > 0"):
-        RewardConfig(temperature=0.0)
+    with pytest.raises(ValueError, match="temperature must be > 0, or 0 for the encoder's default"):
+        RewardConfig(temperature=-1.0)
     with pytest.raises(ValueError, match="vlmrm_alpha must be in"):
         RewardConfig(vlmrm_alpha=1.5)
-    assert (RewardConfig().window, RewardConfig().stride, RewardConfig().temperature) == (30, 16, 1.0)
+    assert (RewardConfig().window, RewardConfig().stride, RewardConfig().temperature) == (30, 16, 0.0)

@@ -50,11 +50,14 @@ class PretrainConfig:
     shift: int = 4  # random pad-and-crop of clips, pixels
     val_fraction: float = 0.1  # episodes held out for the retrieval metric
     checkpoint_every: int = 500
+    time_limit: float = 0.0  # seconds of training in this run (0: none); stops early, checkpoints, saves; rerun resumes
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PretrainConfig.{name} must be >= 1; got {getattr(self, name)}")
+        if self.time_limit < 0:
+            raise ValueError(f"PretrainConfig.time_limit must be >= 0 (0 = no limit); got {self.time_limit}")
         if self.batch < 2:
             raise ValueError(f"PretrainConfig.batch must be >= 2 for a contrastive loss; got {self.batch}")
 
@@ -147,9 +150,14 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
         losses.append(float(loss))
         if hasattr(bar, "set_postfix") and step % 20 == 0:
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
-        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
+        out_of_time = bool(cfg.time_limit) and time.time() - t0 > cfg.time_limit
+        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps or out_of_time:
             state = {"params": params, "opt_state": opt_state, "step": jnp.asarray(step + 1, jnp.int32)}
             ckpt.save(step + 1, state, {"losses": losses, "vocab": vocab})
+        if out_of_time:
+            print(f"pretrain: time limit {cfg.time_limit:.0f} s reached at step {step + 1} of {cfg.steps}; saved "
+                  f"(rerun with the same --work-dir to continue)")
+            break
     ckpt.close()
     seconds = time.time() - t0
     val = retrieval_accuracy(encoder, params, CorpusBatches(corpus, val_rows, num_frames=enc_cfg.num_frames)) \

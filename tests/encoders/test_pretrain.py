@@ -41,6 +41,8 @@ def test_clip_loss_matches_reference_and_prefers_aligned_pairs():
 def test_pretrain_config_rejects_bad_values():
     with pytest.raises(ValueError, match="batch must be >= 2"):
         PretrainConfig(batch=1)
+    with pytest.raises(ValueError, match="time_limit must be >= 0"):
+        PretrainConfig(time_limit=-1.0)
 
 
 def test_batches_resample_like_rewards_and_hide_nouns(tmp_path_factory):
@@ -74,6 +76,11 @@ def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tm
                     encoder_config=TINY_ENCODER, progress=False)
     assert more["steps_done"] == 5 and more["resumed_from"] == 3
     assert json.loads((out / "train_info.json").read_text())["steps_done"] == 5
+    # a time limit stops after the step that crosses it, checkpoints and saves; the next run resumes there
+    cut = pretrain(folder, out, PretrainConfig(**{**cfg.__dict__, "steps": 50, "time_limit": 1e-9}), work_dir=work,
+                   encoder_config=TINY_ENCODER, progress=False)
+    assert cut["steps_done"] == 6 and cut["resumed_from"] == 5
+    assert json.loads((out / "train_info.json").read_text())["steps_done"] == 6
     # tampering with the shipped weights is caught on load
     blob = bytearray((out / "params.safetensors").read_bytes())
     blob[-1] ^= 1

@@ -17,7 +17,7 @@ log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,nohe
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.85
 [ "${SKIP_ENV:-0}" = 1 ] || part env "${ENV_LIMIT:-140}" python3 -m robocot_jax.bench env --tasks drawer-open-v3 --batch 4096 8192 --steps 200 \
   --repeats 2 --metaworld-steps 500 --json
-part train_bench "${BENCH_LIMIT:-90}" python3 -m robocot_jax.bench train --method oracle --obs state --seeds 1,8 \
+[ "${SKIP_TRAIN_BENCH:-0}" = 1 ] || part train_bench "${BENCH_LIMIT:-90}" python3 -m robocot_jax.bench train --method oracle --obs state --seeds 1,8 \
   --envs-per-seed 16 --iters 2 --json
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.4
 LEARN_LIMIT=${LEARN_LIMIT:-290}

@@ -28,7 +28,8 @@ stage corpus "${CORPUS_LIMIT:-180}" python3 -m robocot_jax.encoders.corpus --tas
   --episodes "$EPISODES" --size 64 --workers "$WORKERS"
 du -sh "$CORPUS" >> "$OUT/log.txt" 2>&1
 stage pretrain "${PRETRAIN_LIMIT:-240}" python3 -m robocot_jax.encoders.pretrain --corpus "$CORPUS" \
-  --out "$OUT/default" --split heldout --steps "$STEPS" --batch "$BATCH" --work-dir /tmp/pretrain_work
+  --out "$OUT/default" --split heldout --steps "$STEPS" --batch "$BATCH" --work-dir /tmp/pretrain_work \
+  --time-limit $(( ${PRETRAIN_LIMIT:-240} - 50 ))
 stage evaluate "${EVAL_LIMIT:-150}" python3 -m robocot_jax.encoders.evaluate --encoder "$OUT/default" \
   --tasks paper10 --episodes 4 --workers "$WORKERS" --write-card
 [ -d "$OUT/default" ] && tar czf "$OUT/default.tgz" -C "$OUT" default && rm -rf "$OUT/default"

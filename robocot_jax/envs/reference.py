@@ -27,6 +27,21 @@ def reference_env(name: str, render_mode: str | None = None, camera_name: str | 
     return env
 
 
+def on_physics_model(env: Any, scene_name: str) -> Any:
+    """Swap MetaWorld's env onto our physics model of `scene_name` (collisions as in MJX, geom names kept).
+
+    MetaWorld then steps natively with our collider and solver choices: a seconds-long check of a scene
+    file that separates collider choices from MJX numerics (no MJX compile).
+    """
+    import mujoco
+
+    from robocot_jax.envs import scene
+
+    env.model = scene.build_physics_model(scene.SceneConfig.load(scene_name), drop_visual=False)
+    env.data = mujoco.MjData(env.model)
+    return env
+
+
 def reset_reference(env: Any, rand_vec: np.ndarray) -> np.ndarray:
     """Reset MetaWorld's env to the episode defined by `rand_vec`; returns its first observation."""
     env._last_rand_vec = np.asarray(rand_vec, dtype=np.float64)

@@ -7,7 +7,9 @@ with 50 solver iterations and 100-200 candidate contact pairs. So, with `mujoco.
   2. deletes every geom that does not collide in the scene's data file (all meshes become visual-only and
      then disappear from the physics model altogether), keeping only the chosen primitive colliders;
   3. assigns collision bits by role (gripper / object / obstacle / support) so MJX builds few pairs;
-  4. converts chosen cylinders to boxes or capsules and cuts solver iterations.
+  4. converts chosen cylinders to boxes or capsules and cuts solver iterations;
+  5. grows chosen boxes by `inflate` with an equal gap: MJX's box-box test reports only penetration
+     (it ignores margins), so a box the 1 mm-margin fingers rest on gets the margin as a shell instead.
 The per-scene choices are data in `assets/scenes/<scene>.json`; the gripper's colliders, shared by every
 scene, are in `assets/scenes/sawyer_gripper.json`. The visual model is MetaWorld's own, untouched.
 """
@@ -36,6 +38,7 @@ ROLE_BITS = {
     "object": (2, 1),  # moves; hit by the gripper, rests on supports
     "obstacle": (0, 3),  # static; blocks gripper and objects (table top, walls the hand can reach)
     "support": (0, 2),  # static; blocks objects only
+    "barrier": (0, 1),  # static; blocks the gripper only (e.g. a drawer's case, whose drawer its joint range stops)
 }
 CYLINDER_AS = ("box", "capsule")
 _GEOM_TYPES = {
@@ -74,6 +77,8 @@ class SceneConfig:
                 raise ValueError(f"scene {name!r}: collider role {role!r} unknown; allowed {sorted(ROLE_BITS)}")
             colliders[role] = colliders.get(role, ()) + tuple(selectors)
         solver = raw.get("solver", {})
+        if set(solver) - {"iterations", "ls_iterations"}:
+            raise ValueError(f"scene {name!r}: unknown solver keys {sorted(solver)}; allowed iterations, ls_iterations")
         unknown = set(raw) - {"xml", "colliders", "solver", "comment"}
         if unknown:
             raise ValueError(f"scene {name!r}: unknown keys {sorted(unknown)}; allowed xml, colliders, solver, comment")
@@ -99,7 +104,9 @@ def fix_mocap_weld(model: mujoco.MjModel) -> None:
             model.eq_data[i] = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
 
 
-def _matches(selector: dict[str, Any], name: str, body: str, gtype: int) -> bool:
+def _matches(selector: dict[str, Any], gid: int, name: str, body: str, gtype: int) -> bool:
+    if "index" in selector and selector["index"] != gid:
+        return False
     if "name" in selector and selector["name"] != name:
         return False
     if "body" in selector and selector["body"] != body:
@@ -110,17 +117,24 @@ def _matches(selector: dict[str, Any], name: str, body: str, gtype: int) -> bool
 
 
 def _check_selector(scene: str, sel: dict[str, Any]) -> None:
-    allowed = {"name", "body", "type", "as"}
-    if not sel or set(sel) - allowed or not ({"name", "body"} & set(sel)):
+    allowed = {"name", "body", "index", "type", "as", "inflate"}
+    if not sel or set(sel) - allowed or not ({"name", "body", "index"} & set(sel)):
         raise ValueError(f"scene {scene!r}: bad collider selector {sel}; use keys from {sorted(allowed)} "
-                         "with at least 'name' or 'body'")
+                         "with at least 'name', 'body' or 'index'")
     if sel.get("type", "box") not in _GEOM_TYPES or sel.get("as", "box") not in CYLINDER_AS:
         raise ValueError(f"scene {scene!r}: selector {sel}: type must be one of {sorted(_GEOM_TYPES)}, "
                          f"'as' one of {CYLINDER_AS}")
+    if not 0 <= sel.get("inflate", 0) <= 0.01:
+        raise ValueError(f"scene {scene!r}: selector {sel}: inflate must be in [0, 0.01] m")
 
 
-def build_physics_model(config: SceneConfig) -> mujoco.MjModel:
-    """Compile the stripped MJX physics model for `config` (see the module docstring)."""
+def build_physics_model(config: SceneConfig, drop_visual: bool = True) -> mujoco.MjModel:
+    """Compile the stripped MJX physics model for `config` (see the module docstring).
+
+    `drop_visual=False` keeps the unselected geoms (and meshes) with collisions off instead of deleting
+    them: the same contacts, but MetaWorld's geom names still resolve, so MetaWorld's own env can run
+    natively on this model (a fast check of collider choices without an MJX compile).
+    """
     xml_path = metaworld_xml_path(config.xml)
     original = mujoco.MjModel.from_xml_path(xml_path)
     spec = mujoco.MjSpec.from_file(xml_path)
@@ -146,8 +160,9 @@ def build_physics_model(config: SceneConfig) -> mujoco.MjModel:
         body = original.body(original.geom_bodyid[gid]).name
         gtype = int(original.geom_type[gid])
         collides = bool(original.geom_contype[gid] or original.geom_conaffinity[gid])
-        hit = next((k for k, (_, sel) in enumerate(selectors)
-                    if (collides or "name" in sel) and _matches(sel, geom.name, body, gtype)), None)
+        hit = next((k for k, (_, sel) in enumerate(selectors)  # a name or index may pick a visual-only geom
+                    if (collides or {"name", "index"} & set(sel)) and _matches(sel, gid, geom.name, body, gtype)),
+                   None)
         mesh_as_box = hit is not None and gtype == mujoco.mjtGeom.mjGEOM_MESH and selectors[hit][1].get("as") == "box"
         if hit is None or (gtype == mujoco.mjtGeom.mjGEOM_MESH and not mesh_as_box):
             doomed.append(geom)
@@ -167,12 +182,20 @@ def build_physics_model(config: SceneConfig) -> mujoco.MjModel:
                 geom.type, geom.size = mujoco.mjtGeom.mjGEOM_BOX, np.array([radius, radius, half])
             else:  # a capsule keeps the axis length: shorten its cylinder part by the radius
                 geom.type, geom.size = mujoco.mjtGeom.mjGEOM_CAPSULE, np.array([radius, max(half - radius, 1e-4), 0])
+        if sel.get("inflate"):  # MJX's box_box ignores margins: a shell of the gripper's margin, as a gap
+            if geom.type != mujoco.mjtGeom.mjGEOM_BOX:
+                raise ValueError(f"scene {config.name!r}: selector {sel}: inflate applies to boxes only")
+            geom.size = np.asarray(geom.size) + sel["inflate"]
+            geom.gap = geom.gap + sel["inflate"]
     unused = [sel for (_, sel), u in zip(selectors, used) if not u]
     if unused:
         raise ValueError(f"scene {config.name!r}: selectors matched no colliding geom: {unused}")
     for geom in doomed:
-        spec.delete(geom)
-    for mesh in list(spec.meshes):
+        if drop_visual:
+            spec.delete(geom)
+        else:
+            geom.contype = geom.conaffinity = 0
+    for mesh in list(spec.meshes) if drop_visual else []:
         spec.delete(mesh)
     spec.option.iterations = config.iterations
     spec.option.ls_iterations = config.ls_iterations

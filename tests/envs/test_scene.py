@@ -20,7 +20,7 @@ def test_physics_model_keeps_inertia_and_drops_meshes(drawer_models):
     assert phys.nmesh == 0 and mujoco.mjtGeom.mjGEOM_MESH not in phys.geom_type
     names = {phys.geom(g).name for g in range(phys.ngeom)}
     assert {"rightclaw_it", "leftclaw_it", "rightpad_geom", "leftpad_geom"} <= names
-    assert phys.ngeom == 7  # 4 finger boxes + 3 handle capsules
+    assert phys.ngeom == 9  # 4 finger boxes + 3 handle capsules + drawer front panel + case top
     assert phys.opt.iterations == 4 and phys.opt.ls_iterations == 8
     assert phys.opt.timestep == vis.opt.timestep == 0.0025
     # same joints and actuators, so qpos/ctrl layouts match the visual model
@@ -60,6 +60,58 @@ def test_bad_scene_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="bad collider selector"):
         scene.build_physics_model(scene.SceneConfig(name="t", xml="sawyer_xyz/sawyer_drawer.xml",
                                                     colliders={"object": ({"type": "box"},)}))
+
+
+def test_index_selector_barrier_role_and_inflated_boxes(drawer_models):
+    phys, vis = drawer_models
+    boxes = [g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and phys.geom_gap[g] > 0]
+    by_body = {phys.body(phys.geom_bodyid[g]).name: g for g in boxes}
+    assert sorted(by_body) == ["drawer_link", "drawercase_link"]
+    for body, index in (("drawer_link", 44), ("drawercase_link", 41)):  # the scene file's geom indices
+        g = by_body[body]
+        np.testing.assert_allclose(phys.geom_size[g], vis.geom_size[index] + 0.001)
+        assert phys.geom_gap[g] == pytest.approx(0.001)
+    case, panel = by_body["drawercase_link"], by_body["drawer_link"]
+    assert (phys.geom_contype[case], phys.geom_conaffinity[case]) == scene.ROLE_BITS["barrier"]
+    gripper_type, _ = scene.ROLE_BITS["gripper"]
+    object_type, _ = scene.ROLE_BITS["object"]
+    assert gripper_type & phys.geom_conaffinity[case] and not object_type & phys.geom_conaffinity[case]
+    assert phys.geom_contype[panel] == object_type
+
+
+def test_bad_inflate_and_solver_keys_raise():
+    xml = "sawyer_xyz/sawyer_drawer.xml"
+    with pytest.raises(ValueError, match="inflate applies to boxes only"):
+        scene.build_physics_model(scene.SceneConfig(name="t", xml=xml,
+                                                    colliders={"object": ({"index": 49, "inflate": 0.001},)}))
+    with pytest.raises(ValueError, match=r"inflate must be in \[0, 0.01\]"):
+        scene.build_physics_model(scene.SceneConfig(name="t", xml=xml,
+                                                    colliders={"object": ({"index": 44, "inflate": 0.5},)}))
+
+
+def test_drop_visual_false_keeps_names_and_the_same_contacts():
+    config = scene.SceneConfig.load("drawer")
+    stripped, kept = scene.build_physics_model(config), scene.build_physics_model(config, drop_visual=False)
+    assert kept.ngeom == scene.visual_model("drawer").ngeom and kept.geom("objGeom").id >= 0
+    colliding = [g for g in range(kept.ngeom) if kept.geom_contype[g] or kept.geom_conaffinity[g]]
+    assert len(colliding) == stripped.ngeom
+    np.testing.assert_array_equal(kept.geom_size[colliding], stripped.geom_size)
+
+
+@pytest.mark.parametrize("name", ["drawer-open-v3", "drawer-close-v3", "door-open-v3", "soccer-v3"])
+def test_metaworld_natively_on_our_colliders_tracks_its_hand(name):
+    """MetaWorld's env on our physics model (native MuJoCo, no MJX): 50 random actions keep the hand within
+    5 mm of MetaWorld's own. Catches missing colliders (drawer-close without its front panel: 5.9 mm)."""
+    from robocot_jax.envs.tasks import TASKS
+
+    ref = reference.reference_env(name)
+    ours = reference.on_physics_model(reference.reference_env(name), TASKS[name].scene)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(4, 50, 4)).astype(np.float32)
+    for vec, episode in zip(reference.rand_vecs(ref, 4, seed=0), actions):
+        hands = [(reference.reset_reference(ref, vec)[:3], reference.reset_reference(ours, vec)[:3])]
+        hands += [(ref.step(a)[0][:3], ours.step(a)[0][:3]) for a in episode]
+        error = max(np.linalg.norm(a - b) for a, b in hands)
+        assert error <= 5e-3, f"{name}: hand {error * 1000:.1f} mm off MetaWorld's natively"
 
 
 def test_disk_cache_round_trip(tmp_path, monkeypatch):

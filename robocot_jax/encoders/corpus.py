@@ -1,12 +1,13 @@
 """Caption corpus: rendered MetaWorld clips captioned from state, for pretraining the default encoder.
 
-    python -m robocot_jax.encoders.corpus --tasks heldout --out DIR [--episodes N] [--size 64] [--frames 16]
+    python -m robocot_jax.encoders.corpus --tasks heldout --out DIR [--episodes N] [--size 64] [--frames 30]
         [--seed S] [--workers K]
 
 Per task and per repetition it rolls out every behaviour in `EPISODE_KINDS` (expert, noisy expert, random,
 failures), renders frames at `--size` from the task cameras (repetition r uses camera r mod 3, the same for
-every kind, so the camera says nothing about the kind), cuts windows of `--frames` frames every
-`--window-stride` frames and captions each from the state (`corpus_captions.window_kind`).
+every kind, so the camera says nothing about the kind), cuts windows the way the reward does (an end every
+`--window-stride` frames, each window the last `--frames` frames before it, shorter at the start:
+`corpus_rollout.window_spans`) and captions each from the state (`corpus_captions.window_kind`).
 
 Layout of DIR: `episodes/<task>/<kind>_<rep>.npz` (uint8 frames + state traces), `index.jsonl` (one row per
 window: task, family, kind, episode file, start, caption, caption kind, all wordings, success, dense reward),
@@ -30,7 +31,7 @@ import numpy as np
 
 from robocot_jax.encoders.corpus_captions import caption_tasks, vocabulary, window_kind
 from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, Episode, episode_seed,
-                                                 make_policy, make_source, rollout, window_starts)
+                                                 make_policy, make_source, rollout, window_spans)
 
 SPLITS = ("heldout", "all")
 INDEX_FILE, META_FILE = "index.jsonl", "meta.json"
@@ -65,7 +66,7 @@ class CorpusConfig:
 
     episodes: int = 2  # repetitions per behaviour kind
     size: int = 64
-    frames: int = 16  # frames per window (clip)
+    frames: int = 30  # frames per window (clip): the reward's window W (RewardConfig.window)
     window_stride: int = 8
     frame_every: int = 2  # env steps per frame (the trainer's action repeat)
     steps: int = 160  # env steps per episode
@@ -89,13 +90,13 @@ def caption_rows(task: str, episode: Any, cfg: CorpusConfig, *, kind: str, rel_f
     """One index row per window of `episode`, captioned from its state traces."""
     vocab = vocabulary(task)
     rows = []
-    for start in window_starts(len(episode.frames), cfg.frames, cfg.window_stride):
-        sl = slice(start, start + cfg.frames)
+    for start, end in window_spans(len(episode.frames), cfg.frames, cfg.window_stride):
+        sl = slice(start, end)
         caption_kind = window_kind(episode.hand[sl], episode.obj[sl], episode.gripper[sl],
                                    episode.obj_to_target[sl], episode.success[sl])
         wordings = vocab.captions(caption_kind)
         rows.append({"task": task, "family": vocab.family, "kind": kind, "camera": camera, "file": rel_file,
-                     "start": start, "frames": cfg.frames, "caption": wordings[0], "caption_kind": caption_kind,
+                     "start": start, "frames": end - start, "caption": wordings[0], "caption_kind": caption_kind,
                      "captions": list(wordings), "success": bool(episode.success[sl][-1] > 0),
                      "dense_reward": float(np.mean(episode.reward[sl]))})
     return rows

@@ -6,7 +6,8 @@ reward's own rule (`rewards.windows.resample_indices`, so training sees clips as
 random pad-and-crop (DrQ-style, the same shift for every frame of a clip); the caption is one of the row's
 wordings, paraphrased with synonym swaps, and with probability `unk_noun` the family's nouns replaced by an
 out-of-vocabulary word, so the text tower learns to read an unseen object's name as "some object" (what
-a held-out task's prompts look like to it).  Caption ids (canonical caption) mark which pairs are the same
+a held-out task's prompts look like to it).  Batches may be grouped by task (`sample(group=G)`), making
+same-scene windows each other's negatives.  Caption ids (canonical caption) mark which pairs are the same
 text, so InfoNCE can treat them as positives of each other.
 """
 
@@ -62,6 +63,10 @@ class CorpusBatches:
         for task in {r["task"] for r in self.rows}:
             words = vocabulary(task).words
             self.nouns[task] = sorted(set(split_words(words["object"] + " " + words["part"])) - {"the"})
+        self.by_task: dict[str, np.ndarray] = {}
+        for i, row in enumerate(self.rows):
+            self.by_task.setdefault(row["task"], []).append(i)
+        self.by_task = {task: np.asarray(ids) for task, ids in self.by_task.items()}
         starts = np.asarray([r["start"] for r in self.rows])
         lengths = np.asarray([r["frames"] for r in self.rows])
         self.indices = np.asarray(resample_indices(jnp.asarray(starts), jnp.asarray(starts + lengths), num_frames))
@@ -90,7 +95,19 @@ class CorpusBatches:
             text = " ".join(UNKNOWN_WORD if w in self.nouns[row["task"]] else w for w in text.split())
         return text
 
-    def sample(self, rng: np.random.Generator, batch: int) -> tuple[np.ndarray, list[str], np.ndarray]:
-        """(clips, captions, caption ids) for `batch` rows drawn uniformly with replacement."""
-        picks = rng.integers(len(self.rows), size=batch)
+    def picks(self, rng: np.random.Generator, batch: int, group: int = 1) -> np.ndarray:
+        """Row indices of one batch.  `group` = 1: uniform with replacement.  `group` = G > 1: batch / G tasks
+        (distinct while there are enough), G rows of each, so most in-batch negatives show the same scene in
+        another phase (what a reward must tell apart) rather than another scene."""
+        if group < 1 or batch % group:
+            raise ValueError(f"group must be >= 1 and divide batch={batch}; got group={group}")
+        if group == 1:
+            return rng.integers(len(self.rows), size=batch)
+        tasks = sorted(self.by_task)
+        chosen = rng.choice(len(tasks), size=batch // group, replace=batch // group > len(tasks))
+        return np.concatenate([rng.choice(self.by_task[tasks[t]], size=group) for t in chosen])
+
+    def sample(self, rng: np.random.Generator, batch: int, group: int = 1) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """(clips, captions, caption ids) for the rows `picks(rng, batch, group)`."""
+        picks = self.picks(rng, batch, group)
         return self.clips(picks, rng), [self.caption(int(i), rng) for i in picks], self.caption_ids[picks]

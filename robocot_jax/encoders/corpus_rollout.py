@@ -173,11 +173,13 @@ def episode_seed(seed: int, task: str, index: int) -> int:
     return int(np.random.SeedSequence([seed, zlib.crc32(task.encode()), index]).generate_state(1)[0])
 
 
-def window_starts(num_frames: int, window: int, stride: int) -> list[int]:
-    """Start frames of every full window (the last one ends at the final frame)."""
-    if num_frames < window:
-        return []
-    starts = list(range(0, num_frames - window + 1, stride))
-    if starts[-1] != num_frames - window:
-        starts.append(num_frames - window)
-    return starts
+def window_spans(num_frames: int, window: int, stride: int) -> list[tuple[int, int]]:
+    """(start, end) frame spans cut as the reward cuts its windows (`rewards.windows`): ends every `stride`
+    frames and at the final frame, each span the last `window` frames before its end (early ones shorter,
+    clamped at frame 0; at least 2 frames), so training clips cover the time spans the reward will score."""
+    if window < 2 or stride < 1:
+        raise ValueError(f"need window >= 2 and stride >= 1; got window={window}, stride={stride}")
+    ends = list(range(stride, num_frames + 1, stride))
+    if num_frames >= 2 and (not ends or ends[-1] != num_frames):
+        ends.append(num_frames)
+    return [(max(0, end - window), end) for end in ends if end >= 2]

@@ -41,6 +41,7 @@ class PretrainConfig:
     split: str = "heldout"
     steps: int = 3000
     batch: int = 128
+    group: int = 8  # windows per task in a batch (CorpusBatches.sample): same-scene hard negatives; 1 = uniform
     lr: float = 1e-3
     warmup: int = 200
     weight_decay: float = 0.05
@@ -60,6 +61,8 @@ class PretrainConfig:
             raise ValueError(f"PretrainConfig.time_limit must be >= 0 (0 = no limit); got {self.time_limit}")
         if self.batch < 2:
             raise ValueError(f"PretrainConfig.batch must be >= 2 for a contrastive loss; got {self.batch}")
+        if self.group < 1 or self.batch % self.group:
+            raise ValueError(f"PretrainConfig.group must be >= 1 and divide batch={self.batch}; got {self.group}")
 
 
 def clip_loss(video: jnp.ndarray, text: jnp.ndarray, ids: jnp.ndarray, logit_scale: jnp.ndarray) -> jnp.ndarray:
@@ -144,7 +147,7 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     bar = _bar(range(start, cfg.steps), cfg.steps, start, progress)
     for step in bar:
         rng = np.random.default_rng([cfg.seed, step])  # per-step stream: a resumed run draws the same batches
-        clips, captions, ids = batches.sample(rng, cfg.batch)
+        clips, captions, ids = batches.sample(rng, cfg.batch, cfg.group)
         params, opt_state, loss = step_fn(params, opt_state, jnp.asarray(clips), jnp.asarray(encoder.tokenize(captions)),
                                           jnp.asarray(ids))
         losses.append(float(loss))
@@ -215,7 +218,7 @@ def write_card(folder: str | Path) -> Path:
                                              if info["split"] == "heldout" else ": all tasks."),
              f"- Tasks trained on: {', '.join(info['tasks'])}.", "",
              "## Training",
-             f"- {info['steps_done']} steps, batch {c['batch']}, lr {c['lr']} (warmup {c['warmup']}, cosine), "
+             f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task), lr {c['lr']} (warmup {c['warmup']}, cosine), "
              f"symmetric multi-positive InfoNCE; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
              f"device {info['device']}, {info['seconds_this_run']} s (last run).",
              f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
@@ -229,7 +232,7 @@ def write_card(folder: str | Path) -> Path:
     lines += ["", "## Rebuild",
               "    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes N --workers K",
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
-              f"--steps {c['steps']} --batch {c['batch']}",
+              f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)}",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10 --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]
     (folder / CARD).write_text("\n".join(lines), encoding="utf-8")

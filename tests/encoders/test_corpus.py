@@ -11,7 +11,7 @@ from corpus_testkit import TINY_TASKS, tiny_corpus
 from robocot_jax.encoders import corpus
 from robocot_jax.encoders.corpus_captions import (KINDS, caption_tasks, paraphrase, synonym_groups, vocabulary,
                                                   window_kind)
-from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, expert_policy, window_starts
+from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, expert_policy, window_spans
 
 T = 8
 
@@ -77,9 +77,18 @@ def test_task_specs():
         corpus.resolve_tasks("reach-v3,bogus-v3")
 
 
-def test_window_starts_cover_the_tail():
-    assert window_starts(21, 8, 4) == [0, 4, 8, 12, 13]
-    assert window_starts(5, 8, 4) == []
+def test_window_spans_follow_the_reward_windows():
+    import jax.numpy as jnp
+
+    from robocot_jax.rewards.windows import window_bounds
+
+    assert window_spans(21, 8, 4) == [(0, 4), (0, 8), (4, 12), (8, 16), (12, 20), (13, 21)]
+    assert window_spans(1, 8, 4) == []
+    # every reward window of a 21-frame episode (W=8, S=4) is one of the corpus spans
+    starts, ends = window_bounds(jnp.asarray([21]), 21, 8, 4)
+    assert {(int(a), int(b)) for a, b in zip(starts[0], ends[0])} <= set(window_spans(21, 8, 4))
+    with pytest.raises(ValueError, match="window >= 2"):
+        window_spans(21, 1, 4)
 
 
 def test_tiny_corpus_layout_and_split(tmp_path_factory):

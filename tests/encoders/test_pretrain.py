@@ -43,6 +43,21 @@ def test_pretrain_config_rejects_bad_values():
         PretrainConfig(batch=1)
     with pytest.raises(ValueError, match="time_limit must be >= 0"):
         PretrainConfig(time_limit=-1.0)
+    with pytest.raises(ValueError, match="group must be >= 1 and divide batch=64"):
+        PretrainConfig(batch=64, group=6)
+
+
+def test_grouped_batches_draw_whole_groups_from_one_task(tmp_path_factory):
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    rows = load_index(folder)
+    batches = CorpusBatches(folder, rows, num_frames=4)
+    picks = batches.picks(np.random.default_rng(1), 8, group=4)
+    groups = [{rows[i]["task"] for i in picks[g * 4:(g + 1) * 4]} for g in range(2)]
+    assert all(len(g) == 1 for g in groups) and groups[0] != groups[1]  # 2 distinct tasks, 4 windows each
+    clips, captions, ids = batches.sample(np.random.default_rng(1), 8, group=4)
+    assert clips.shape[0] == len(captions) == 8 and list(ids) == list(batches.caption_ids[picks])
+    with pytest.raises(ValueError, match="divide batch=8"):
+        batches.sample(np.random.default_rng(1), 8, group=3)
 
 
 def test_batches_resample_like_rewards_and_hide_nouns(tmp_path_factory):
@@ -51,8 +66,12 @@ def test_batches_resample_like_rewards_and_hide_nouns(tmp_path_factory):
     batches = CorpusBatches(folder, rows, num_frames=4, unk_noun=1.0, paraphrase_prob=0.0)
     clips, captions, ids = batches.sample(np.random.default_rng(0), 6)
     assert clips.shape == (6, 4, 32, 32, 3) and clips.dtype == np.uint8 and ids.shape == (6,)
-    assert list(batches.indices[0]) == [0, 2, 5, 7]  # 8-frame window resampled to 4, ends included
-    drawer = [i for i, r in enumerate(rows) if r["task"] == "drawer-open-v3"][0]
+    full = next(i for i, r in enumerate(rows) if r["frames"] == 8)
+    start = rows[full]["start"]
+    assert list(batches.indices[full]) == [start, start + 2, start + 5, start + 7]  # 8 frames -> 4, ends kept
+    assert list(batches.indices[0]) == [0, 1, 2, 3]  # the first (4-frame) window, as the reward's first one
+    drawer = next(i for i, r in enumerate(rows)
+                  if r["task"] == "drawer-open-v3" and all("drawer" in c for c in r["captions"]))
     assert "drawer" not in batches.caption(drawer, np.random.default_rng(0))
     assert UNKNOWN_WORD in batches.caption(drawer, np.random.default_rng(0))
     train, val = split_validation(rows, 0.3)

@@ -1,6 +1,7 @@
 """Reward-quality report for an encoder: can its rewards tell expert windows from failure windows?
 
     python -m robocot_jax.encoders.evaluate --encoder NAME|DIR --tasks paper10 [--episodes N] [--json]
+        [--rollout-cache DIR]
 
 Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failure behaviours (`away`,
 `hover`, `random`) are rendered at the encoder's resolution and cut into the trainer's reward windows
@@ -21,6 +22,7 @@ import functools
 import json
 import multiprocessing
 import sys
+import zlib
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -78,6 +80,25 @@ def task_rollouts(task: str, size: int, cfg: EvalConfig) -> dict[str, list[Episo
     finally:
         source.close()
     return out
+
+
+def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = None) -> dict[str, list[Episode]]:
+    """`task_rollouts`, loaded from / saved to `cache` (None: no cache) under a key of task, size and cfg."""
+    if cache is None:
+        return task_rollouts(task, size, cfg)
+    key = zlib.crc32(json.dumps([task, size, dataclasses.asdict(cfg)], sort_keys=True).encode())
+    path = Path(cache) / f"{task}_{size}px_{key:08x}.npz"
+    fields = [f.name for f in dataclasses.fields(Episode)]
+    if path.is_file():
+        with np.load(path) as data:
+            return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in fields}) for i in range(cfg.episodes)]
+                    for kind in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)}
+    episodes = task_rollouts(task, size, cfg)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in episodes.items() for i, e in enumerate(eps) for f in fields}
+    np.savez(path.with_suffix(".tmp.npz"), **arrays)
+    path.with_suffix(".tmp.npz").rename(path)  # never leave a half-written cache file
+    return episodes
 
 
 def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg: EvalConfig) -> dict[str, np.ndarray]:
@@ -161,15 +182,16 @@ def resolve_encoder(spec: str):
     return encoder, params, folder
 
 
-def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: int = 1) -> dict[str, Any]:
+def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: int = 1,
+        cache: str | None = None) -> dict[str, Any]:
     encoder, params, folder = resolve_encoder(encoder_spec)
     size = int(json.loads((folder / "config.json").read_text())["config"].get("image_size", 64))
-    jobs = [(task, size, cfg) for task in tasks]
+    jobs = [(task, size, cfg, cache) for task in tasks]
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            all_eps = pool.starmap(task_rollouts, jobs)
+            all_eps = pool.starmap(cached_rollouts, jobs)
     else:
-        all_eps = [task_rollouts(*job) for job in jobs]
+        all_eps = [cached_rollouts(*job) for job in jobs]
     rows = [evaluate_task(encoder, params, task, eps, cfg) for task, eps in zip(tasks, all_eps)]
     return {"encoder": str(folder), "episodes": cfg.episodes, "source": cfg.source, "camera": cfg.camera,
             "config": dataclasses.asdict(cfg), "rows": rows, "table_markdown": markdown_table(rows),
@@ -185,6 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
                             default=getattr(defaults, field.name))
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--rollout-cache", default=None, help="folder storing the rollouts for later runs")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
     parser.add_argument("--write-card", action="store_true", help=f"save {REPORT} in the encoder folder, update card.md")
     args = parser.parse_args(argv)
@@ -193,7 +216,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup_rendering()
     enable_compilation_cache()
     cfg = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
-    report = run(args.encoder, resolve_tasks(args.tasks), cfg, workers=max(1, args.workers))
+    report = run(args.encoder, resolve_tasks(args.tasks), cfg, workers=max(1, args.workers), cache=args.rollout_cache)
     report["tasks_spec"] = args.tasks
     if args.write_card:
         from robocot_jax.encoders.pretrain import write_card

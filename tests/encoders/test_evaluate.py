@@ -30,12 +30,16 @@ def test_markdown_table_counts_tasks_over_target():
     assert "on 2/3 tasks" in table and "| t1 | 0.50 |" in table and "n/a" in table
 
 
-def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path):
+def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monkeypatch):
     corpus = tiny_corpus(tmp_path_factory.getbasetemp())
     pretrain(corpus, tmp_path / "enc", PretrainConfig(steps=2, batch=8, warmup=1, val_fraction=0.0),
              work_dir=tmp_path / "work", encoder_config=TINY_ENCODER, progress=False)
     cfg = evaluate.EvalConfig(episodes=1, steps=32, window=8, stride=4)
-    report = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg)
+    report = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg, cache=str(tmp_path / "cache"))
+    assert len(list((tmp_path / "cache").glob("drawer-open-v3_32px_*.npz"))) == 1
+    monkeypatch.setattr(evaluate, "task_rollouts", lambda *a: pytest.fail("the cached rollouts were not used"))
+    again = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg, cache=str(tmp_path / "cache"))
+    assert again["rows"] == report["rows"]
     (row,) = report["rows"]
     for score in evaluate.SCORES:
         assert 0.0 <= row[f"auroc_{score}"] <= 1.0

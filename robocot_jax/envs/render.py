@@ -75,8 +75,8 @@ class BatchRenderer:
         if missing:
             raise ValueError(f"sim_state lacks {missing}; pass env.sim_state(state) or a dict with {SIM_KEYS}")
         lead = np.shape(sim_state["qpos"])[:-1]
-        flat = {k: np.asarray(sim_state[k]).reshape((-1,) + np.shape(sim_state[k])[len(lead):]) for k in SIM_KEYS}
-        count = flat["qpos"].shape[0]
+        count = int(np.prod(lead))  # explicit: a scene with no moved sites has 0-size arrays, where -1 fails
+        flat = {k: np.asarray(sim_state[k]).reshape((count,) + np.shape(sim_state[k])[len(lead):]) for k in SIM_KEYS}
         out = np.empty((count, *self.size, 3), dtype=np.uint8)
         list(self._pool.map(lambda i: self._render_one(flat, out, i), range(count)))
         return out.reshape(lead + (*self.size, 3))

@@ -15,9 +15,14 @@ import sys
 import time
 from pathlib import Path
 
-from robocot_jax.config import TrainConfig, add_config_args, apply_overrides, load_json, save_json, validate
+from robocot_jax.config import (TrainConfig, add_config_args, apply_overrides, load_json, save_json, to_dict,
+                                validate)
 
-# The embedded no-argument run: RoboCoT on drawer-open-v3, scaled down to finish on a 2-core CPU.
+# The embedded no-argument run: RoboCoT on drawer-open-v3, scaled down to finish on a 2-core CPU.  Besides the
+# budget (frames, episode length, evals, checkpoints) it departs from the paper defaults in three ways, all
+# for CPU time: frames for the reward are rendered at 64 px (the shipped default encoder's input size and the
+# size its corpus was rendered at; 224 px took 0.2-0.3 s per frame with OSMesa here), and the agent's MLPs are 256
+# wide with batches of 128 (paper: 1024 and 256).  `describe_short_run` prints every difference.
 SHORT_RUN = TrainConfig(
     task="drawer-open-v3",
     method="robocot",
@@ -26,11 +31,23 @@ SHORT_RUN = TrainConfig(
     frames=6_000,
     episode_frames=200,
     seed_frames=2_000,
-    eval_every_frames=2_000,
+    eval_every_frames=3_000,
     eval_episodes=2,
-    checkpoint_every_frames=2_000,
+    checkpoint_every_frames=3_000,
+    render_size=64,
+    agent=dataclasses.replace(TrainConfig().agent, hidden_dim=256, batch_size=128, bc_batch_size=128),
     out="runs/short_default",
 )
+
+
+def describe_short_run() -> str:
+    """The fields where SHORT_RUN differs from the paper defaults (TrainConfig()), as 'key=value' pairs."""
+    def flat(data, prefix=""):
+        for key, value in data.items():
+            yield from flat(value, f"{prefix}{key}.") if isinstance(value, dict) else [(prefix + key, value)]
+
+    paper = dict(flat(to_dict(TrainConfig())))
+    return ", ".join(f"{k}={v}" for k, v in flat(to_dict(SHORT_RUN)) if paper[k] != v)
 
 
 def parse_args(argv: list[str]) -> tuple[TrainConfig, Path, bool]:
@@ -70,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     from robocot_jax.agents.loop import NonFiniteError, train_run
 
     if not argv:
-        print("No arguments: running the embedded short RoboCoT run (robocot_jax.train.SHORT_RUN).")
+        print("No arguments: running the embedded short RoboCoT run (robocot_jax.train.SHORT_RUN), which differs "
+              f"from the paper defaults in: {describe_short_run()}")
     if not resume and (out / "checkpoints").exists() and any((out / "checkpoints").iterdir()):
         print(f"error: {out} already has checkpoints; pass --resume {out} or another --out", file=sys.stderr)
         return 2

@@ -64,6 +64,8 @@ class TrainConfig:
     seed_frames: int = 12_000  # uniform random actions, no updates, before this many frames
     eval_every_frames: int = 20_000
     eval_episodes: int = 20
+    eval_envs: int = 0  # envs per eval rollout call (0: all eval_episodes at once); = envs_per_seed reuses
+    # collect's compiled program (one compile fewer, e.g. on CPU), at the cost of sequential eval rollouts
     checkpoint_every_frames: int = 100_000
     keep_checkpoints: int = 2
     judge: str = "gt"
@@ -108,6 +110,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (0 < cfg.agent.critic_tau <= 1, f"agent.critic_tau must be in (0, 1]; got {cfg.agent.critic_tau}"),
         (cfg.agent.frame_stack >= 1, f"agent.frame_stack must be >= 1; got {cfg.agent.frame_stack}"),
         (cfg.eval_episodes >= 1, f"eval_episodes must be >= 1; got {cfg.eval_episodes}"),
+        (cfg.eval_envs >= 0 and (cfg.eval_envs == 0 or cfg.eval_episodes % cfg.eval_envs == 0),
+         f"eval_envs must be 0 (all at once) or divide eval_episodes={cfg.eval_episodes}; got {cfg.eval_envs}"),
         (cfg.keep_checkpoints >= 1, f"keep_checkpoints must be >= 1; got {cfg.keep_checkpoints}"),
     ]
     for ok, message in checks:

@@ -33,6 +33,7 @@ SHORT_RUN = TrainConfig(
     seed_frames=2_000,
     eval_every_frames=3_000,
     eval_episodes=2,
+    eval_envs=1,  # = envs_per_seed: evaluation reuses the collect program's compile (~2-5 min on this CPU)
     checkpoint_every_frames=3_000,
     render_size=64,
     agent=dataclasses.replace(TrainConfig().agent, hidden_dim=256, batch_size=128, bc_batch_size=128),

@@ -1,11 +1,13 @@
 """Device programs of the training loop, each ONE jitted function vmapped over seeds.
 
-  collect(ts, random)   scan over an episode of all envs of all seeds (uniform random actions while
-                        `random`, else the sampled policy); each action is held `action_repeat` env steps
+  rollout(n, ...)       scan over an episode of n envs per seed; each action is held `action_repeat` env
+                        steps; `random` (uniform actions) and `deterministic` (policy mean) are traced, so
+                        collection and evaluation share one compiled program when their env counts agree
+  collect(ts, random)   rollout of `envs_per_seed` envs (uniform random actions while `random`, else sampled)
   store(ts, traj, r, j) add episodes to the replay (rewards r, +bonus on the last step where judged j)
                         and the judged ones to the success buffer D_E
   train(ts)             scan of `updates_per_iteration` fused DrQ-v2 + self-imitation updates
-  evaluate(ts)          deterministic (policy mean) episodes; returns per-episode return and success
+  evaluate(ts)          deterministic (policy mean) episodes, `eval_envs` at a time; per-episode return
 The per-seed PRNG key lives in the state and is split by each program, so runs resume exactly.
 """
 
@@ -79,8 +81,9 @@ class Programs:
             agent_step=jnp.zeros((), jnp.int32),
         )
 
-    def _rollout(self, agent_state, key, agent_step, num_envs: int, mode: str, random=False) -> Trajectory:
-        """mode 'eval': the policy mean; mode 'train': uniform random actions where `random`, else sampled."""
+    def _rollout(self, agent_state, key, agent_step, num_envs: int, random, deterministic) -> Trajectory:
+        """One seed's episode: uniform random actions where `random`, else the policy (its mean where
+        `deterministic`, else sampled). Both flags may be traced."""
         k_reset, k_steps = jax.random.split(key)
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_reset, num_envs))
         frame = jax.vmap(self.observe)(env_state)
@@ -100,12 +103,10 @@ class Programs:
         def body(carry, step_key):
             env_state, stack, done, step = carry
             k_random, k_policy = jax.random.split(step_key)
-            if mode == "eval":
-                action = self.agent.act(agent_state, replay.stack_channels(stack, frame.ndim - 1), step, k_policy, True)
-            else:  # `random` is traced, so collection compiles once for both phases
-                uniform = jax.random.uniform(k_random, (num_envs, self.env.action_size), minval=-1.0, maxval=1.0)
-                policy = self.agent.act(agent_state, replay.stack_channels(stack, frame.ndim - 1), step, k_policy, False)
-                action = jnp.where(random, uniform, policy)
+            uniform = jax.random.uniform(k_random, (num_envs, self.env.action_size), minval=-1.0, maxval=1.0)
+            obs = replay.stack_channels(stack, frame.ndim - 1)
+            policy = self.agent.act(agent_state, obs, step, k_policy, deterministic)
+            action = jnp.where(random, uniform, policy)
             was_done = done
             zeros = jnp.zeros((num_envs,))
             init = (env_state, action, zeros, zeros.astype(jnp.int32), zeros.astype(bool), done)
@@ -133,17 +134,29 @@ class Programs:
             render_state=jax.tree.map(lambda a, b: env_major(time_major(a, b)), first_render, render),
         )
 
+    @partial(jax.jit, static_argnums=(0, 1))
+    def rollout(self, num_envs: int, agent: AgentState, keys, agent_step, random, deterministic) -> Trajectory:
+        """Episodes of `num_envs` envs for every seed (keys, agent_step: per seed; flags: traced bools)."""
+
+        def one(agent, key, step):
+            return self._rollout(agent, key, step, num_envs, random, deterministic)
+
+        return self.over_seeds(one)(agent, keys, agent_step)
+
     @partial(jax.jit, static_argnums=0)
+    def _split_keys(self, keys):
+        return self.over_seeds(lambda key: tuple(jax.random.split(key)))(keys)
+
+    @partial(jax.jit, static_argnums=0)
+    def _eval_keys(self, keys, chunk):
+        return self.over_seeds(lambda key: jax.random.fold_in(jax.random.fold_in(key, 0x5EED), chunk))(keys)
+
     def collect(self, ts: TrainingState, random) -> tuple[TrainingState, Trajectory]:
-        """random: bool (traced) - uniform random actions (seed phase) instead of the sampled policy."""
-
-        def one(ts):
-            key, k_roll = jax.random.split(ts.key)
-            traj = self._rollout(ts.agent, k_roll, ts.agent_step, self.cfg.envs_per_seed, "train", random)
-            steps = self.cfg.envs_per_seed * self.episode_len
-            return ts.replace(key=key, agent_step=ts.agent_step + steps), traj
-
-        return self.over_seeds(one)(ts)
+        """random: bool - uniform random actions (seed phase) instead of the sampled policy."""
+        key, k_roll = self._split_keys(ts.key)
+        traj = self.rollout(self.cfg.envs_per_seed, ts.agent, k_roll, ts.agent_step, random, False)
+        steps = self.cfg.envs_per_seed * self.episode_len
+        return ts.replace(key=key, agent_step=ts.agent_step + steps), traj
 
     @partial(jax.jit, static_argnums=0)
     def store(self, ts: TrainingState, traj: Trajectory, rewards, judged) -> TrainingState:
@@ -186,14 +199,12 @@ class Programs:
 
         return self.over_seeds(one)(ts, first_step)
 
-    @partial(jax.jit, static_argnums=0)
-    def evaluate(self, ts: TrainingState) -> tuple[jnp.ndarray, jnp.ndarray, Trajectory]:
-        """Returns (returns [S, E], trajectories [S, E, ...]) for E = eval_episodes deterministic episodes."""
-
-        def one(ts):
-            key = jax.random.fold_in(ts.key, 0x5EED)  # eval does not advance the training key
-            traj = self._rollout(ts.agent, key, ts.agent_step, self.cfg.eval_episodes, "eval")
-            return traj.env_reward.sum(-1), traj
-
-        returns, traj = self.over_seeds(one)(ts)
-        return returns, traj
+    def evaluate(self, ts: TrainingState) -> tuple[jnp.ndarray, Trajectory]:
+        """Returns (returns [S, E], trajectories [S, E, ...]) for E = eval_episodes deterministic episodes, run
+        `eval_envs` at a time (eval_envs == envs_per_seed reuses collect's compiled rollout). Eval does not
+        advance the training key."""
+        chunk = self.cfg.eval_envs or self.cfg.eval_episodes
+        trajs = [self.rollout(chunk, ts.agent, self._eval_keys(ts.key, c), ts.agent_step, False, True)
+                 for c in range(self.cfg.eval_episodes // chunk)]
+        traj = trajs[0] if len(trajs) == 1 else jax.tree.map(lambda *xs: jnp.concatenate(xs, axis=1), *trajs)
+        return traj.env_reward.sum(-1), traj

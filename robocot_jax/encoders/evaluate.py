@@ -10,8 +10,9 @@ Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failur
   prompts, negatives = its failure prompts);
 - roboclip: similarity of the window clip with the task instruction (RoboCLIP's score, per window);
 - clip: VLM-RM's reward (α = 0: cosine with the success description) on the window embedding.
-AUROC: expert windows (label 1) vs failure windows (label 0).  Spearman: per-step reward (each step gets its
-window's reward) against MetaWorld's dense reward along the expert episodes.
+AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUROC against each failure kind
+alone (`auroc_robocot_vs_<kind>`, a diagnostic).  Spearman: per-step reward (each step gets its window's
+reward) against MetaWorld's dense reward along the expert episodes.
 """
 
 from __future__ import annotations
@@ -153,6 +154,12 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
         row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:], cfg.stride))
         rho = spearmanr(s[:n_pos, 1:].ravel(), dense).statistic
         row[f"spearman_{name}"] = None if np.isnan(rho) else float(rho)
+    lo = n_pos
+    for kind in FAILURE_EVAL_KINDS:  # which failure the RoboCoT reward confuses with the expert (diagnostic)
+        hi = lo + len(episodes[kind])
+        row[f"auroc_robocot_vs_{kind}"] = auroc(window_scores(scores["robocot"][:n_pos], cfg.stride),
+                                                window_scores(scores["robocot"][lo:hi], cfg.stride))
+        lo = hi
     return row
 
 

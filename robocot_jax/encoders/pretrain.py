@@ -230,9 +230,11 @@ def write_card(folder: str | Path) -> Path:
                   f"source {rq['source']}, camera {rq['camera']}):", "", rq["table_markdown"]]
     lines += ["", "## Checksums (verified on load)"] + [f"- `{k}`: `{v}`" for k, v in sorted(files.items())]
     lines += ["", "## Rebuild",
-              "    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes N --workers K",
+              f"    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes {m.get('episodes', 'N')} "
+              f"--frames {m.get('frames', 'W')} --window-stride {m.get('window_stride', 'S')} --workers K",
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
-              f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)}",
+              f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} --lr {c['lr']} "
+              f"--warmup {c['warmup']} --encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10 --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]
     (folder / CARD).write_text("\n".join(lines), encoding="utf-8")

@@ -44,6 +44,10 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     for score in evaluate.SCORES:
         assert 0.0 <= row[f"auroc_{score}"] <= 1.0
         assert row[f"spearman_{score}"] is None or -1.0 <= row[f"spearman_{score}"] <= 1.0
+    assert all(0.0 <= row[f"auroc_robocot_vs_{k}"] <= 1.0 for k in evaluate.FAILURE_EVAL_KINDS)
+    # the pooled AUROC is the failure kinds' AUROCs weighted by their window counts (equal counts here)
+    per_kind = np.mean([row[f"auroc_robocot_vs_{k}"] for k in evaluate.FAILURE_EVAL_KINDS])
+    assert row["auroc_robocot"] == pytest.approx(per_kind)
     assert "drawer-open-v3" in report["table_markdown"]
     with pytest.raises(ValueError, match="checkpoint folder or a name"):
         evaluate.resolve_encoder(str(tmp_path / "missing"))

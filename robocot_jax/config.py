@@ -74,6 +74,7 @@ class TrainConfig:
     success_bonus: float = 100.0  # added to the last reward of a judged-successful episode
     render_size: int = 224  # frames rendered for the reward model (pixel obs use agent.image_size)
     render_backend: str = "renderer"  # robocot_jax.envs.render_backends: renderer | multiprocess | warp
+    render_shadow_size: int = 0  # shadow map side for the MuJoCo renderer (0: the scene's 4096; see RenderOptions)
     encoder: str = "default"  # encoder registry name for the video-text reward
     video: bool = True  # write a video of one eval rollout per eval when rendering is available
     agent: AgentConfig = AgentConfig()
@@ -112,6 +113,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.eval_episodes >= 1, f"eval_episodes must be >= 1; got {cfg.eval_episodes}"),
         (cfg.eval_envs >= 0 and (cfg.eval_envs == 0 or cfg.eval_episodes % cfg.eval_envs == 0),
          f"eval_envs must be 0 (all at once) or divide eval_episodes={cfg.eval_episodes}; got {cfg.eval_envs}"),
+        (cfg.render_shadow_size >= 0, f"render_shadow_size must be >= 0 (0: the scene's own); got {cfg.render_shadow_size}"),
         (cfg.keep_checkpoints >= 1, f"keep_checkpoints must be >= 1; got {cfg.keep_checkpoints}"),
     ]
     for ok, message in checks:

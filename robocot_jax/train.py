@@ -36,6 +36,7 @@ SHORT_RUN = TrainConfig(
     eval_envs=1,  # = envs_per_seed: evaluation reuses the collect program's compile (~2-5 min on this CPU)
     checkpoint_every_frames=3_000,
     render_size=64,
+    render_shadow_size=1024,  # OSMesa: 61 vs 108 ms per 64 px frame, mean pixel difference 0.07 of 255
     agent=dataclasses.replace(TrainConfig().agent, hidden_dim=256, batch_size=128, bc_batch_size=128),
     out="runs/short_default",
 )

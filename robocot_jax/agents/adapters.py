@@ -52,9 +52,9 @@ def render_state_fn(env) -> Callable:
     return env.sim_state  # qpos, qvel, mocap, reset-time body/site positions (robocot_jax.envs.render)
 
 
-def host_renderer(env, size: int, backend: str = "renderer") -> Callable[[Any], np.ndarray]:
+def host_renderer(env, size: int, backend: str = "renderer", shadow_size: int = 0) -> Callable[[Any], np.ndarray]:
     """render_state pytree [*lead, ...] -> uint8 frames [*lead, size, size, 3] on the host (MetaWorld's
-    corner2 camera, upright, via `robocot_jax.envs.render_backends`)."""
+    corner2 camera, upright, via `robocot_jax.envs.render_backends`; shadow_size 0 = the scene's own)."""
     if hasattr(env, "render"):
         fn = jax.jit(lambda data: env.render(data, size))
 
@@ -64,9 +64,9 @@ def host_renderer(env, size: int, backend: str = "renderer") -> Callable[[Any], 
             return np.asarray(jax.vmap(fn)(flat)).reshape(*lead, size, size, 3)
 
         return render_fake
-    from robocot_jax.envs.render_backends import renderer_for_env
+    from robocot_jax.envs.render_backends import RenderOptions, renderer_for_env
 
-    renderer = renderer_for_env(env, backend, size=(size, size))
+    renderer = renderer_for_env(env, backend, size=(size, size), options=RenderOptions(shadow_size=shadow_size))
     return lambda render_state: renderer.render(jax.tree.map(np.asarray, render_state))
 
 
@@ -78,7 +78,7 @@ def observe_fn(cfg: TrainConfig, env) -> Callable:
     size = cfg.agent.image_size
     if hasattr(env, "render"):
         return lambda state: env.render(state.data, size)
-    render_host = host_renderer(env, size, cfg.render_backend)
+    render_host = host_renderer(env, size, cfg.render_backend, cfg.render_shadow_size)
 
     def observe(state):
         sim = env.sim_state(state)

@@ -101,6 +101,16 @@ def test_shadow_and_reflection_flags_are_applied(drawer, reference_frames):
     assert mean_abs_diff(plain[0], reference_frames[0]) > 0.05
 
 
+def test_smaller_shadow_map_changes_frames_only_slightly(drawer, reference_frames):
+    model, states = drawer
+    with make_renderer("renderer", model, "corner2", SIZE, RenderOptions(shadow_size=1024), **MOVED) as renderer:
+        frames = renderer.render(states)
+    assert model.vis.quality.shadowsize == 4096  # the caller's model is not touched
+    assert 0.0 < mean_abs_diff(frames, reference_frames) < 0.5  # measured 0.07 at 64x64, 0.05 at 224x224
+    with pytest.raises(ValueError, match="shadow_size must be an int >= 0"):
+        RenderOptions(shadow_size=-1)
+
+
 def test_bad_inputs_raise_clear_errors(drawer):
     model, states = drawer
     with pytest.raises(ValueError, match="render backend 'opengl'.*renderer"):

@@ -60,16 +60,23 @@ class RenderOptions:
     `mujoco.Renderer` ~4x faster on the H200). The warp backend honours `shadows` and has no reflections.
     workers: processes of the multiprocess backend (0: one per CPU core, capped by the batch).
     textures: warp backend only (needs warp-lang >= 1.12; 1.11 renders untextured).
+    shadow_size: side of the shadow map (0: the scene's own, 4096 in MetaWorld) for the MuJoCo-renderer
+        backends. With OSMesa at 64x64 the 4096² map is most of a frame's cost: 1024 measured 61 vs 108-112
+        ms/frame (224x224: 82 vs 128) at a mean absolute pixel difference of 0.07 (0.05) on 0-255.
     """
 
     shadows: bool = True
     reflections: bool = True
     workers: int = 0
     textures: bool = True
+    shadow_size: int = 0
 
     def __post_init__(self):
         if not isinstance(self.workers, int) or self.workers < 0:
             raise ValueError(f"RenderOptions.workers must be an int >= 0 (0 = one per core); got {self.workers!r}")
+        if not isinstance(self.shadow_size, int) or self.shadow_size < 0:
+            raise ValueError(f"RenderOptions.shadow_size must be an int >= 0 (0 = the scene's own); "
+                             f"got {self.shadow_size!r}")
 
 
 def camera_id(model: mujoco.MjModel, camera: str) -> int:

@@ -22,6 +22,8 @@ class SceneRenderer(BackendRenderer):
                  moved_sites: tuple[str, ...] = ()):
         super().__init__(model, camera, size, options, moved_bodies, moved_sites)
         self._model = copy.copy(model)  # private: moved body/site positions are written into it
+        if options.shadow_size:
+            self._model.vis.quality.shadowsize = options.shadow_size
         self._data = mujoco.MjData(self._model)
         self._renderer = mujoco.Renderer(self._model, self.height, self.width)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(options.shadows)

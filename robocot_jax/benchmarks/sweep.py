@@ -16,34 +16,13 @@ import json
 
 import jax
 
-from robocot_jax.config import TrainConfig, validate
+from robocot_jax.benchmarks.train import add_run_args, bench_config
+from robocot_jax.config import TrainConfig
 
 
 def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8, 32], help="seed counts, e.g. 1 8 32 128")
-    parser.add_argument("--obs", default="state", choices=("state", "pixels"))
-    parser.add_argument("--task", default="drawer-open-v3", help="MetaWorld task or fake-reach")
-    parser.add_argument("--method", default="oracle", help="reward method (oracle: no render, no encoder)")
-    parser.add_argument("--episode-frames", type=int, default=0, help="0: the env's default (500)")
-    parser.add_argument("--capacity", type=int, default=0,
-                        help="replay transitions per seed (0: 150000 for state, 20000 for pixels)")
-    parser.add_argument("--iters", type=int, default=2, help="timed iterations after one warm-up")
-    parser.add_argument("--hidden-dim", type=int, default=1024)
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--json", action="store_true", help="print one JSON object per seed count")
-
-
-def sweep_config(args: argparse.Namespace, num_seeds: int) -> TrainConfig:
-    if num_seeds < 1:
-        raise ValueError(f"--seeds must be >= 1; got {num_seeds}")
-    base = TrainConfig()
-    capacity = args.capacity or (150_000 if args.obs == "state" else 20_000)
-    return validate(dataclasses.replace(
-        base, task=args.task, method=args.method, obs=args.obs, seeds=tuple(range(num_seeds)),
-        episode_frames=args.episode_frames, video=False,
-        agent=dataclasses.replace(base.agent, hidden_dim=args.hidden_dim, batch_size=args.batch_size,
-                                  bc_batch_size=args.batch_size),
-        replay=dataclasses.replace(base.replay, capacity=capacity, success_capacity=min(capacity, 50_000))))
+    add_run_args(parser, iters=2)
 
 
 def peak_memory_per_device(devices) -> list[float] | None:
@@ -74,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     setup_rendering()
     enable_compilation_cache()
     try:
-        configs = [sweep_config(args, n) for n in args.seeds]
+        configs = [bench_config(args, n) for n in args.seeds]
     except ValueError as err:
         print(f"error: {err}")
         return 2

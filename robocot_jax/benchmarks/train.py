@@ -22,19 +22,38 @@ import numpy as np
 from robocot_jax.config import TrainConfig, parse_seeds, validate
 
 
-def add_args(parser: argparse.ArgumentParser) -> None:
+def add_run_args(parser: argparse.ArgumentParser, iters: int) -> None:
+    """The options `bench train` and `bench sweep` share (each adds its own --seeds)."""
     parser.add_argument("--task", default="drawer-open-v3", help="MetaWorld task or fake-reach")
     parser.add_argument("--method", default="oracle", help="reward method (oracle: no render, no encoder)")
     parser.add_argument("--obs", default="state", choices=("state", "pixels"))
-    parser.add_argument("--seeds", default="1,8,32", help="seed counts to measure, e.g. 1,8,32")
-    parser.add_argument("--envs-per-seed", type=int, default=1)
     parser.add_argument("--episode-frames", type=int, default=0, help="0: the env's default (500)")
     parser.add_argument("--capacity", type=int, default=0,
                         help="replay transitions per seed (0: 150000 for state, 20000 for pixels)")
-    parser.add_argument("--iters", type=int, default=3, help="timed iterations after one warm-up")
+    parser.add_argument("--iters", type=int, default=iters, help="timed iterations after one warm-up")
     parser.add_argument("--hidden-dim", type=int, default=1024)
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--json", action="store_true", help="print one JSON object per seed count")
+
+
+def bench_config(args: argparse.Namespace, num_seeds: int, envs_per_seed: int = 1) -> TrainConfig:
+    """The paper-default TrainConfig with the bench options applied, for `num_seeds` seeds 0..N-1."""
+    if num_seeds < 1:
+        raise ValueError(f"--seeds must be >= 1; got {num_seeds}")
+    base = TrainConfig()
+    capacity = args.capacity or (150_000 if args.obs == "state" else 20_000)
+    return validate(dataclasses.replace(
+        base, task=args.task, method=args.method, obs=args.obs, seeds=tuple(range(num_seeds)),
+        envs_per_seed=envs_per_seed, episode_frames=args.episode_frames, video=False,
+        agent=dataclasses.replace(base.agent, hidden_dim=args.hidden_dim, batch_size=args.batch_size,
+                                  bc_batch_size=args.batch_size),
+        replay=dataclasses.replace(base.replay, capacity=capacity, success_capacity=min(capacity, 50_000))))
+
+
+def add_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seeds", default="1,8,32", help="seed counts to measure, e.g. 1,8,32")
+    parser.add_argument("--envs-per-seed", type=int, default=1)
+    add_run_args(parser, iters=3)
 
 
 def _memory_bytes() -> tuple[int, str]:
@@ -88,16 +107,9 @@ def run(args: argparse.Namespace) -> int:
 
     setup_rendering()
     enable_compilation_cache()
-    capacity = args.capacity or (150_000 if args.obs == "state" else 20_000)
     rows = []
     for count in parse_seeds(args.seeds):
-        base = TrainConfig()
-        cfg = validate(dataclasses.replace(
-            base, task=args.task, method=args.method, obs=args.obs, seeds=tuple(range(count)),
-            envs_per_seed=args.envs_per_seed, episode_frames=args.episode_frames, video=False,
-            agent=dataclasses.replace(base.agent, hidden_dim=args.hidden_dim, batch_size=args.batch_size,
-                                      bc_batch_size=args.batch_size),
-            replay=dataclasses.replace(base.replay, capacity=capacity, success_capacity=min(capacity, 50_000))))
+        cfg = bench_config(args, count, args.envs_per_seed)
         row = measure(cfg, args.iters)
         rows.append(row)
         if args.json:

@@ -19,10 +19,11 @@ from robocot_jax.config import (TrainConfig, add_config_args, apply_overrides, l
                                 validate)
 
 # The embedded no-argument run: RoboCoT on drawer-open-v3, scaled down to finish on a 2-core CPU.  Besides the
-# budget (frames, episode length, evals, checkpoints) it departs from the paper defaults in three ways, all
-# for CPU time: frames for the reward are rendered at 64 px (the shipped default encoder's input size and the
-# size its corpus was rendered at; 224 px took 0.2-0.3 s per frame with OSMesa here), and the agent's MLPs are 256
-# wide with batches of 128 (paper: 1024 and 256).  `describe_short_run` prints every difference.
+# budget (frames, episode length, evals, checkpoints) it departs from the paper defaults only for CPU time:
+# frames for the reward are rendered at 64 px (the shipped default encoder's input size and the size its
+# corpus was rendered at; 224 px took 0.2-0.3 s per frame with OSMesa here) with a 1024² shadow map, eval runs
+# one env at a time (reusing the collect compile), and the agent's MLPs are 256 wide with batches of 128
+# (paper: 1024 and 256).  `describe_short_run` prints every difference.
 SHORT_RUN = TrainConfig(
     task="drawer-open-v3",
     method="robocot",

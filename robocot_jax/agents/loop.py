@@ -143,9 +143,9 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
         plot_success_curve(eval_log.rows(), out / "success_curve.png", f"{cfg.task} {cfg.method} {cfg.obs}")
         if cfg.video:
             try:
-                if "video" not in renderers:
-                    renderers["video"] = adapters.host_renderer(programs.env, cfg.render_size, cfg.render_backend,
-                                                                cfg.render_shadow_size)
+                if "video" not in renderers:  # the reward's renderer draws the same frames when there is one
+                    renderers["video"] = renderer or adapters.host_renderer(
+                        programs.env, cfg.render_size, cfg.render_backend, cfg.render_shadow_size)
                 first = jax.tree.map(lambda x: x[0, 0], parallel.local(traj.render_state))  # seed 0, episode 0
                 write_video(out / "videos" / f"eval_{counters['frames']:08d}", renderers["video"](first))
             except (ImportError, RuntimeError) as err:

@@ -37,7 +37,6 @@ class Encoder:
     min_size: int = 32  # smallest H/W accepted
 
 
-
 def nce_temperature(encoder: Encoder, params: Params):
     """τ for softmax/NCE over `encoder`'s similarities (eq. 3, the encoder judge): 1 for raw dot products (the
     paper's τ = 1 with VideoCLIP/S3D); for cosine encoders the model's own learned temperature 1/exp(logit_scale)

@@ -105,10 +105,8 @@ class Agent:
         """obs [B, *obs_shape] -> actions [B, A]; deterministic = the policy mean (eval). `deterministic` may be
         a traced bool, so one compiled rollout serves collection and evaluation."""
         mean = self.apply_actor(state.actor, self.apply_encoder(state.encoder, obs))
-        if isinstance(deterministic, bool) and deterministic:
-            return mean
         sample = sample_action(key, mean, stddev_at(self.cfg.stddev_schedule, step), None)
-        return sample if isinstance(deterministic, bool) else jnp.where(deterministic, mean, sample)
+        return jnp.where(deterministic, mean, sample)
 
     def _augment(self, key, obs):
         return random_shift(key, obs, self.cfg.aug_pad) if self.obs_type == "pixels" else obs

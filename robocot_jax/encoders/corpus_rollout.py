@@ -20,6 +20,7 @@ from typing import Any, Callable, Protocol
 import numpy as np
 
 from robocot_jax.encoders.corpus_captions import policy_overrides
+from robocot_jax.rewards.windows import window_bounds
 
 EPISODE_KINDS = ("expert", "noisy", "random", "nogrip", "away", "hover")
 FAILURE_KINDS = ("random", "nogrip", "away", "hover")  # episodes that are not meant to solve the task
@@ -179,7 +180,5 @@ def window_spans(num_frames: int, window: int, stride: int) -> list[tuple[int, i
     clamped at frame 0; at least 2 frames), so training clips cover the time spans the reward will score."""
     if window < 2 or stride < 1:
         raise ValueError(f"need window >= 2 and stride >= 1; got window={window}, stride={stride}")
-    ends = list(range(stride, num_frames + 1, stride))
-    if num_frames >= 2 and (not ends or ends[-1] != num_frames):
-        ends.append(num_frames)
-    return [(max(0, end - window), end) for end in ends if end >= 2]
+    starts, ends = window_bounds(np.asarray(num_frames), num_frames, window, stride)
+    return [(int(start), int(end)) for start, end in zip(starts, ends) if end >= 2]

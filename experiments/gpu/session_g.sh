@@ -9,6 +9,7 @@
 set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_g}; mkdir -p "$OUT" /tmp/enc_out
+python3 -c "import mujoco; r = mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>')); print('EGL renderer ok')" >> "$OUT/log.txt" 2>&1
 ( OUT=/tmp/enc_out WORKERS=${WORKERS:-10} EPISODES=${EPISODES:-4} STEPS=${STEPS:-8000} \
   CORPUS_LIMIT=${CORPUS_LIMIT:-150} PRETRAIN_LIMIT=${PRETRAIN_LIMIT:-200} EVAL_LIMIT=${EVAL_LIMIT:-100} \
   bash experiments/gpu/train_default_encoder.sh > /tmp/enc_stdout.log 2>&1

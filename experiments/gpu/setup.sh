@@ -5,7 +5,8 @@
 # Make the carried files here first (this machine, ignored by git):
 #   pip download --no-deps --only-binary=:all: --python-version 3.12 --platform manylinux2014_x86_64 \
 #     --platform manylinux_2_17_x86_64 --platform manylinux_2_28_x86_64 -d wheels \
-#     mujoco==3.6.0 mujoco-mjx==3.6.0 metaworld==3.1.1 gymnasium farama-notifications trimesh glfw
+#     mujoco==3.6.0 mujoco-mjx==3.6.0 metaworld==3.1.1 gymnasium farama-notifications trimesh glfw PyOpenGL
+#   (PyOpenGL: the device image lacks it, and without it `mujoco.Renderer` is silently absent: session 3)
 #   pip download ... --platform manylinux_2_28_x86_64 -d /tmp/warpdl warp-lang==1.11.1, then
 #   split -b 46M -d the wheel into wheels_warp/p0/warp_part_00, p1/warp_part_01, p2/warp_part_02
 #   .gl/: the device README's apt-get download of libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2

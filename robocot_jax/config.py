@@ -58,6 +58,9 @@ class TrainConfig:
     seeds: tuple[int, ...] = (0,)
     frames: int = 1_100_000
     out: str = "runs/default"
+    # env physics (robocot_jax.envs.physics): auto = native (C MuJoCo, ~30x MJX on a CPU) on CPUs, jax (MJX)
+    # on accelerators; both step the same compiled scene. config.json records the resolved name.
+    physics: str = "auto"
     envs_per_seed: int = 1  # parallel envs per seed; 1 keeps DrQ-v2's update-to-data ratio
     action_repeat: int = 2
     episode_frames: int = 0  # 0: the env's max_episode_steps (500 for MetaWorld)
@@ -99,7 +102,10 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 def validate(cfg: TrainConfig) -> TrainConfig:
     """Raise ValueError naming the bad value and what is allowed."""
+    from robocot_jax.envs.physics import BACKENDS
+
     checks = [
+        (cfg.physics in ("auto",) + BACKENDS, f"physics must be one of {('auto',) + BACKENDS}; got {cfg.physics!r}"),
         (cfg.method in METHODS, f"method must be one of {METHODS}; got {cfg.method!r}"),
         (cfg.obs in OBS_TYPES, f"obs must be one of {OBS_TYPES}; got {cfg.obs!r}"),
         (cfg.judge in JUDGES, f"judge must be one of {JUDGES}; got {cfg.judge!r}"),

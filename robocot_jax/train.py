@@ -97,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out.mkdir(parents=True, exist_ok=True)
     if parallel.is_main_process():  # once per run, not once per process
+        from robocot_jax.envs.physics import resolve_backend
+
+        cfg = dataclasses.replace(cfg, physics=resolve_backend(cfg.physics))
         save_json(validate(cfg), out / "config.json")
     start = time.time()
     try:

@@ -28,8 +28,10 @@ def make_env(cfg: TrainConfig):
 
         return fake.make(cfg.task, **({"max_episode_steps": cfg.episode_frames} if cfg.episode_frames else {}))
     from robocot_jax import envs
+    from robocot_jax.envs.physics import resolve_backend
 
-    return envs.make(cfg.task, **({"episode_length": cfg.episode_frames} if cfg.episode_frames else {}))
+    length = {"episode_length": cfg.episode_frames} if cfg.episode_frames else {}
+    return envs.make(cfg.task, backend=resolve_backend(cfg.physics), **length)
 
 
 def episode_len(cfg: TrainConfig, env) -> int:

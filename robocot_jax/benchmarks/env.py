@@ -20,7 +20,7 @@ def add_args(parser) -> None:
     parser.add_argument("--steps", type=int, default=100, help="env steps per env inside the timed scan")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--metaworld-steps", type=int, default=1000)
-    parser.add_argument("--backend", nargs="+", default=["jax"], help="physics backends to time: jax, warp")
+    parser.add_argument("--backend", nargs="+", default=["jax"], help="physics backends to time: jax, native, warp")
     parser.add_argument("--json", action="store_true")
 
 

@@ -2,6 +2,7 @@
 
     python -m robocot_jax.envs.check --tasks paper10 --episodes 20 --json
     python -m robocot_jax.envs.check --tasks drawer-open-v3,button-press-topdown-v3 --episodes 5 --render
+    python -m robocot_jax.envs.check --tasks paper10 --physics native   # the same scenes stepped by C MuJoCo
 
 Per task: MetaWorld's scripted expert success in our env and in MetaWorld's (same random vectors,
 `--steps` limit), max reset-observation error, max hand distance under 50 shared random actions, and
@@ -30,16 +31,16 @@ def parse_tasks(spec: str) -> list[str]:
     return [t for t in spec.split(",") if t]
 
 
-def check_task(name: str, episodes: int, steps: int, seed: int, render: bool) -> dict:
+def check_task(name: str, episodes: int, steps: int, seed: int, render: bool, physics: str = "jax") -> dict:
     """All parity numbers for one registered task (see the module docstring)."""
     from robocot_jax import envs
     from robocot_jax.envs import parity, reference
 
     started = time.time()
-    env = envs.make(name)
+    env = envs.make(name, backend=physics)
     ref = reference.reference_env(name)
     vecs = reference.rand_vecs(ref, episodes, seed)
-    row = {"task": name, "episodes": episodes}
+    row = {"task": name, "physics": physics, "episodes": episodes}
     row["reset_obs_error"] = parity.reset_obs_error(env, ref, vecs)
     row.update({f"expert_{k}": v for k, v in parity.expert_success(env, ref, vecs, steps).items()})
     row["hand_error_mm"] = 1000 * parity.hand_tracking_error(env, ref, vecs, steps=50, seed=seed)
@@ -60,13 +61,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--render", action="store_true", help="also compare a rendered reset frame")
     parser.add_argument("--json", action="store_true", help="print one JSON object per task and a summary")
+    parser.add_argument("--physics", default="jax", help="env physics backend: jax, native, warp (envs.physics)")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 1:
         parser.error(f"--episodes and --steps must be >= 1, got {args.episodes}, {args.steps}")
 
+    from robocot_jax.envs.physics import check_backend
     from robocot_jax.envs.tasks import TASKS
     from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
 
+    try:
+        check_backend(args.physics)
+    except ValueError as err:
+        parser.error(str(err))
     setup_rendering()
     enable_compilation_cache()
     rows = []
@@ -75,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             row = {"task": name, "status": "not registered", "passed": None,
                    "note": f"not in robocot_jax.envs.tasks.TASKS (registered: {sorted(TASKS)})"}
         else:
-            row = check_task(name, args.episodes, args.steps, args.seed, args.render)
+            row = check_task(name, args.episodes, args.steps, args.seed, args.render, args.physics)
         rows.append(row)
         if args.json:
             print(json.dumps(row), flush=True)

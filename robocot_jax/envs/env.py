@@ -37,9 +37,12 @@ class EnvConfig:
     frame_skip: int = 5
     action_scale: float = 1.0 / 100
     partially_observable: bool = False  # True zeroes the goal as MetaWorld's ML benchmarks do
-    backend: str = "jax"
+    backend: str = "jax"  # physics: jax (MJX), warp (MJX-Warp, CUDA), native (C MuJoCo, CPU); envs.physics
+    native_threads: int = 0  # native backend's worker threads (0: one per core)
 
     def __post_init__(self):
+        if self.native_threads < 0:
+            raise ValueError(f"native_threads must be >= 0 (0: one per core); got {self.native_threads}")
         if self.episode_length < 1 or self.frame_skip < 1:
             raise ValueError(f"episode_length and frame_skip must be >= 1, got {self.episode_length}, "
                              f"{self.frame_skip}")
@@ -76,6 +79,8 @@ class MetaWorldEnv:
         self._hand_state = {k: jnp.asarray(v) for k, v in hand.items()}
         self._body_ids = np.array([self.mj_model.body(n).id for n in task.moved_bodies], dtype=np.int32)
         self._site_ids = np.array([self.mj_model.site(n).id for n in task.moved_sites], dtype=np.int32)
+        self._advance = physics.make_advance(self.mj_model, config.backend, self._body_ids, config.frame_skip,
+                                             config.native_threads)
         self._mocap_low = np.asarray(task.mocap_low if task.mocap_low is not None else task.hand_low)
         self._mocap_high = np.asarray(task.mocap_high if task.mocap_high is not None else task.hand_high)
         goal_low = task.goal_low if task.goal_low is not None else task.hand_low
@@ -171,7 +176,7 @@ class MetaWorldEnv:
                             mocap_quat=jnp.broadcast_to(MOCAP_QUAT, data.mocap_quat.shape),
                             ctrl=jnp.stack([action[3], -action[3]]))
         model = self.model_for(state.info)
-        data = jax.lax.fori_loop(0, self.config.frame_skip, lambda _, d: physics.step(model, d), data)
+        data = self._advance(model, data, state.info["body_pos"])
         data = physics.kinematics(model, data)
         sim = Sim(self.mj_model, data)
         vectors = state.info["task"]

@@ -1,0 +1,92 @@
+"""The native physics backend (`backend="native"`): C MuJoCo steps the same compiled scene, for CPUs.
+
+MJX's JAX backend is built for accelerators; on a 2-core CPU it ran the drawer scene at ~400 env steps/s
+at batch 64, a tenth of MetaWorld's own env. This backend keeps everything else of the env in JAX (task
+logic, observation, reward, kinematics via `mjx.kinematics`, the jitted/scanned/vmapped training program)
+and hands only the `frame_skip` physics steps to C MuJoCo through `jax.pure_callback`:
+- the model is the env's own `scene.physics_model` (same colliders and solver settings as the `jax`
+  backend), so CPU and accelerator runs train on one environment up to float32-vs-float64 numerics;
+- the callback receives the whole vmapped batch at once (`vmap_method="broadcast_all"`: seeds x envs
+  arrive as leading axes), splits it over `threads` workers, each with its own MjModel copy (a task moves
+  bodies per episode: their `body_pos` is set on that copy before each env's steps) and MjData;
+- the state crosses the boundary as the float32 fields the next step needs (qpos, qvel, act,
+  qacc_warmstart, time; ctrl and mocap come from the env's action), so results do not depend on the
+  batch, the chunking or the thread count.
+On a GPU it works but every env step becomes a host round trip; use `jax` or `warp` there.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+STATE_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "time")  # what the callback returns
+_INPUT_FIELDS = STATE_FIELDS + ("ctrl", "mocap_pos", "mocap_quat")
+
+
+class NativeStepper:
+    """`stepper(data, body_pos) -> data` advancing `nsteps` physics steps of `mj_model` in C MuJoCo.
+
+    `body_ids` are the bodies whose `body_pos` the env randomises per episode; `body_pos` is `[len(ids), 3]`
+    per env. Works under jit, scan and nested vmap (the callback sees the flattened batch).
+    """
+
+    def __init__(self, mj_model: mujoco.MjModel, body_ids: np.ndarray, nsteps: int, threads: int = 0):
+        if nsteps < 1:
+            raise ValueError(f"native physics: nsteps must be >= 1; got {nsteps}")
+        if threads < 0:
+            raise ValueError(f"native physics: threads must be >= 0 (0: one per core); got {threads}")
+        self.threads = threads or os.cpu_count() or 1
+        self.body_ids = np.asarray(body_ids, np.int64)
+        self.nsteps = nsteps
+        self._workers = [(copy.copy(mj_model), mujoco.MjData(mj_model)) for _ in range(self.threads)]
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+
+    def _step_chunk(self, worker: int, rows: range, fields: dict[str, np.ndarray], body_pos: np.ndarray,
+                    out: dict[str, np.ndarray]) -> None:
+        model, data = self._workers[worker]
+        for i in rows:
+            if len(self.body_ids):
+                model.body_pos[self.body_ids] = body_pos[i]
+            for name in _INPUT_FIELDS:
+                if name == "time":
+                    data.time = float(fields["time"][i])
+                else:
+                    getattr(data, name)[...] = fields[name][i]
+            for _ in range(self.nsteps):
+                mujoco.mj_step(model, data)
+            for name in STATE_FIELDS:
+                out[name][i] = data.time if name == "time" else getattr(data, name)
+
+    def _host_step(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        *field_arrays, body_pos = arrays
+        batch_shape = field_arrays[_INPUT_FIELDS.index("time")].shape
+        n = int(np.prod(batch_shape, dtype=np.int64))
+        fields = {name: np.asarray(a, np.float64).reshape((n,) + a.shape[len(batch_shape):])
+                  for name, a in zip(_INPUT_FIELDS, field_arrays)}
+        body_pos = np.asarray(body_pos, np.float64).reshape(n, len(self.body_ids), 3)
+        out = {name: np.empty_like(fields[name]) for name in STATE_FIELDS}
+        chunks = [range(n * w // self.threads, n * (w + 1) // self.threads) for w in range(self.threads)]
+        if self._pool is None or n < 2:
+            self._step_chunk(0, range(n), fields, body_pos, out)
+        else:
+            for f in [self._pool.submit(self._step_chunk, w, rows, fields, body_pos, out)
+                      for w, rows in enumerate(chunks) if len(rows)]:
+                f.result()
+        return tuple(out[name].reshape(batch_shape + out[name].shape[1:]).astype(np.float32)
+                     for name in STATE_FIELDS)
+
+    def __call__(self, data: mjx.Data, body_pos: jax.Array) -> mjx.Data:
+        args = [getattr(data, name) for name in _INPUT_FIELDS]
+        shapes = tuple(jax.ShapeDtypeStruct(getattr(data, name).shape, jnp.float32) for name in STATE_FIELDS)
+        new = jax.pure_callback(self._host_step, shapes, *args, jnp.asarray(body_pos, jnp.float32),
+                                vmap_method="broadcast_all")
+        return data.replace(**{name: value.astype(getattr(data, name).dtype)
+                               for name, value in zip(STATE_FIELDS, new)})

@@ -10,7 +10,7 @@ from robocot_jax.bench import main
 
 
 def test_env_bench_rejects_unknown_backend():
-    with pytest.raises(ValueError, match=r"'nope' is not supported; choose one of \('jax', 'warp'\)"):
+    with pytest.raises(ValueError, match=r"'nope' is not supported; choose one of \('jax', 'warp', 'native'\)"):
         main(["env", "--backend", "nope", "--batch", "1"])
 
 

@@ -95,11 +95,11 @@ def main(argv: list[str] | None = None) -> int:
     if not resume and (out / "checkpoints").exists() and any((out / "checkpoints").iterdir()):
         print(f"error: {out} already has checkpoints; pass --resume {out} or another --out", file=sys.stderr)
         return 2
+    from robocot_jax.envs.physics import resolve_backend
+
+    cfg = dataclasses.replace(cfg, physics=resolve_backend(cfg.physics))  # every process runs what config.json says
     out.mkdir(parents=True, exist_ok=True)
     if parallel.is_main_process():  # once per run, not once per process
-        from robocot_jax.envs.physics import resolve_backend
-
-        cfg = dataclasses.replace(cfg, physics=resolve_backend(cfg.physics))
         save_json(validate(cfg), out / "config.json")
     start = time.time()
     try:

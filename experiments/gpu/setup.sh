@@ -16,11 +16,16 @@ python3 -m pip install -q --no-deps --no-index wheels/*.whl 2>&1 | tail -2
 export MUJOCO_GL=egl PYOPENGL_PLATFORM=egl PYTHONUNBUFFERED=1 PYTHONPATH="$PWD:${PYTHONPATH:-}"
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true"
 export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
-# warp-lang (135 MB) travels in three parts (wheels_warp/p0..p2, one per call, gathered in /tmp/warp_parts
-# while the machine stays warm); once all are there, install it.
+# warp-lang travels in two parts (wheels_warp/a: rest.tar.xz = the wheel's files but its two shared libraries, and
+# warp_so_xz_00; wheels_warp/b: warp_so_xz_01; together the xz of warp/bin/warp.so), one part per call, gathered
+# in /tmp/warp_parts while the machine stays warm; once both are there, unpack into /tmp/warp_site.  warp-clang.so
+# (warp's CPU-kernel compiler, 66 MB) is left out: on the GPU machine warp compiles for CUDA only.
+#   make them here: unzip the wheel; xz -9 warp/bin/warp.so; tar cf - warp warp_lang-*.dist-info (both .so removed)
+#   | xz > rest.tar.xz; split warp.so.xz at 6 MiB (`head -c` / `tail -c`)
 mkdir -p /tmp/warp_parts
-for p in wheels_warp/p*/warp_part_*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
-if [ -f /tmp/warp_parts/warp_part_02 ] && ! python3 -c "import warp" 2>/dev/null; then
-  cat /tmp/warp_parts/warp_part_0* > /tmp/warp_lang-1.11.1-py3-none-manylinux_2_28_x86_64.whl
-  python3 -m pip install -q --no-deps --no-index /tmp/warp_lang-1.11.1-py3-none-manylinux_2_28_x86_64.whl 2>&1 | tail -2
+for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
+if [ -f /tmp/warp_parts/warp_so_xz_01 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ]; then
+  mkdir -p /tmp/warp_site && tar xJf /tmp/warp_parts/rest.tar.xz -C /tmp/warp_site \
+    && cat /tmp/warp_parts/warp_so_xz_0* | xz -d > /tmp/warp_site/warp/bin/warp.so
 fi
+[ -f /tmp/warp_site/warp/bin/warp.so ] && export PYTHONPATH="/tmp/warp_site:$PYTHONPATH"

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Session 5, GPU call 1 (~520 s): issue 2's env bench of drawer-open-v3 (jax backend) at 4,096/8,192 envs, and
+# issue 8's single-GPU sweep (1 -> 8 -> 32 -> 128 vmapped seeds, oracle reward, state obs, paper DrQ-v2 sizes).
+# The sweep's four programs take ~170 s each to compile (CPU-bound), so four warm-up processes compile them in
+# parallel into the persistent compilation cache while the env bench runs (their GPU work starts only after
+# compiling; the log's timestamps show the env bench ended first); then one clean `bench sweep` process measures
+# the seed counts one after another, loading the compiled programs from the cache.  The warm-up rows are
+# discarded (they ran concurrently).  Carries wheels, .gl and wheels_warp/a (issue 10's warp, part 1 of 2).
+# Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_k.sh
+set -uo pipefail
+source experiments/gpu/setup.sh
+OUT=${OUT:-/tmp/session_k}; mkdir -p "$OUT"
+log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
+log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores"
+SEEDS=${SEEDS:-1 8 32 128}
+for n in $SEEDS; do
+  ( XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${WARM_LIMIT:-330}" python3 -m robocot_jax.bench sweep --seeds $n \
+      --iters 1 --json > /tmp/warm_$n.jsonl 2> /tmp/warm_$n.err; echo "[$(date +%T)] warm-up $n seeds rc=$?" >> "$OUT/log.txt" ) &
+done
+log "start env (limit ${ENV_LIMIT:-150}s)"
+XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${ENV_LIMIT:-150}" python3 -m robocot_jax.bench env --tasks drawer-open-v3 \
+  --batch 4096 8192 --steps 200 --repeats 2 --metaworld-steps 500 --json > "$OUT/env.jsonl" 2> /tmp/env.err
+log "end env rc=$?"; tail -n 3 /tmp/env.err >> "$OUT/log.txt"
+wait
+for n in $SEEDS; do tail -n 2 /tmp/warm_$n.err >> "$OUT/log.txt"; done
+log "start sweep (limit ${SWEEP_LIMIT:-200}s)"
+XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${SWEEP_LIMIT:-200}" python3 -m robocot_jax.bench sweep --seeds $SEEDS \
+  --iters 2 --json > "$OUT/sweep.jsonl" 2> /tmp/sweep.err
+log "end sweep rc=$?"; tail -n 5 /tmp/sweep.err >> "$OUT/log.txt"
+log "session_k done"

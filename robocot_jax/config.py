@@ -103,8 +103,11 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 def validate(cfg: TrainConfig) -> TrainConfig:
     """Raise ValueError naming the bad value and what is allowed."""
     from robocot_jax.envs.physics import BACKENDS
+    from robocot_jax.envs.render_backends import BACKENDS as RENDER_BACKENDS
 
     checks = [
+        (cfg.render_backend in RENDER_BACKENDS,
+         f"render_backend must be one of {tuple(RENDER_BACKENDS)}; got {cfg.render_backend!r}"),
         (cfg.physics in ("auto",) + BACKENDS, f"physics must be one of {('auto',) + BACKENDS}; got {cfg.physics!r}"),
         (cfg.method in METHODS, f"method must be one of {METHODS}; got {cfg.method!r}"),
         (cfg.obs in OBS_TYPES, f"obs must be one of {OBS_TYPES}; got {cfg.obs!r}"),

@@ -92,6 +92,7 @@ def test_config_flags_and_errors(capsys):
     assert train.main(["--method", "ppo"]) == 2
     assert "method must be one of" in capsys.readouterr().err
     for bad, message in [(["--seeds", "a,b"], "--seeds"), (["--agent.nstep", "x"], "--agent.nstep must be int"),
-                         (["--agent.stddev_schedule", "cos(1)"], "stddev_schedule"), (["--video", "maybe"], "true or false")]:
+                         (["--agent.stddev_schedule", "cos(1)"], "stddev_schedule"), (["--video", "maybe"], "true or false"),
+                         (["--render_backend", "madrona"], "render_backend must be one of")]:
         with pytest.raises(ValueError, match=message):
             train.parse_args(bad)

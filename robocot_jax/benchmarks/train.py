@@ -30,6 +30,8 @@ def add_run_args(parser: argparse.ArgumentParser, iters: int) -> None:
     parser.add_argument("--episode-frames", type=int, default=0, help="0: the env's default (500)")
     parser.add_argument("--physics", default="auto", help="env physics: auto (native on CPU, jax elsewhere), jax, "
                         "native, warp")
+    parser.add_argument("--render-backend", default="renderer",
+                        help="frames for reward windows and pixel obs: renderer, multiprocess or warp")
     parser.add_argument("--capacity", type=int, default=0,
                         help="replay transitions per seed (0: 150000 for state, 20000 for pixels)")
     parser.add_argument("--iters", type=int, default=iters, help="timed iterations after one warm-up")
@@ -46,7 +48,7 @@ def bench_config(args: argparse.Namespace, num_seeds: int, envs_per_seed: int = 
     capacity = args.capacity or (150_000 if args.obs == "state" else 20_000)
     return validate(dataclasses.replace(
         base, task=args.task, method=args.method, obs=args.obs, seeds=tuple(range(num_seeds)), physics=args.physics,
-        envs_per_seed=envs_per_seed, episode_frames=args.episode_frames, video=False,
+        render_backend=args.render_backend, envs_per_seed=envs_per_seed, episode_frames=args.episode_frames, video=False,
         agent=dataclasses.replace(base.agent, hidden_dim=args.hidden_dim, batch_size=args.batch_size,
                                   bc_batch_size=args.batch_size),
         replay=dataclasses.replace(base.replay, capacity=capacity, success_capacity=min(capacity, 50_000))))
@@ -97,6 +99,7 @@ def measure(cfg: TrainConfig, iters: int, seed_mesh=None) -> dict:
         "updates_per_iteration_per_seed": programs.updates_per_iteration,
         "replay_capacity": cfg.replay.capacity, "device": jax.devices()[0].device_kind,
         "physics": "fake" if adapters.is_fake(cfg.task) else resolve_backend(cfg.physics),
+        "render_backend": cfg.render_backend if renderer or cfg.obs == "pixels" else None,
         "frames_per_s": frames / total,
         "update_frames_per_s": frames / timings["update"],
         "updates_per_s": iters * len(cfg.seeds) * programs.updates_per_iteration / timings["update"],

@@ -9,10 +9,7 @@ with 50 solver iterations and 100-200 candidate contact pairs. So, with `mujoco.
   3. assigns collision bits by role (gripper / object / obstacle / support) so MJX builds few pairs;
   4. converts chosen cylinders to boxes or capsules and cuts solver iterations;
   5. grows chosen boxes by `inflate` with an equal gap: MJX's box-box test reports only penetration
-     (it ignores margins), so a box the 1 mm-margin fingers rest on gets the margin as a shell instead;
-  6. or adds, inside a chosen box, an `edge_capsule` tangent to one face (along the box's longer remaining
-     axis, radius the shorter's half size): the fingers' boxes then meet a capsule there, a pair MJX
-     collides with margins honoured, and the edge is rounded as MetaWorld's margin shell is.
+     (it ignores margins), so a box the 1 mm-margin fingers rest on gets the margin as a shell instead.
 The per-scene choices are data in `assets/scenes/<scene>.json`; the gripper's colliders, shared by every
 scene, are in `assets/scenes/sawyer_gripper.json`. The visual model is MetaWorld's own, untouched.
 """
@@ -120,7 +117,7 @@ def _matches(selector: dict[str, Any], gid: int, name: str, body: str, gtype: in
 
 
 def _check_selector(scene: str, sel: dict[str, Any]) -> None:
-    allowed = {"name", "body", "index", "type", "as", "inflate", "edge_capsule"}
+    allowed = {"name", "body", "index", "type", "as", "inflate"}
     if not sel or set(sel) - allowed or not ({"name", "body", "index"} & set(sel)):
         raise ValueError(f"scene {scene!r}: bad collider selector {sel}; use keys from {sorted(allowed)} "
                          "with at least 'name', 'body' or 'index'")
@@ -129,34 +126,6 @@ def _check_selector(scene: str, sel: dict[str, Any]) -> None:
                          f"'as' one of {CYLINDER_AS}")
     if not 0 <= sel.get("inflate", 0) <= 0.01:
         raise ValueError(f"scene {scene!r}: selector {sel}: inflate must be in [0, 0.01] m")
-    if "edge_capsule" in sel and sel["edge_capsule"] not in EDGE_FACES:
-        raise ValueError(f"scene {scene!r}: selector {sel}: edge_capsule must be one of {sorted(EDGE_FACES)}")
-
-
-EDGE_FACES = {f"{sign}{axis}": (i, 1.0 if sign == "+" else -1.0) for i, axis in enumerate("xyz") for sign in "+-"}
-
-
-def add_edge_capsule(body: Any, box: Any, face: str) -> None:
-    """Add to `body` a capsule inside `box` (a spec geom), tangent to its `face` ("+z", ...; box frame): along
-    the longer of the two other axes, radius the shorter one's half size, ends inside the box."""
-    axis, sign = EDGE_FACES[face]
-    half = np.asarray(box.size, dtype=float)
-    along, across = sorted((a for a in range(3) if a != axis), key=lambda a: -half[a])
-    radius = half[across]
-    if radius > half[axis]:
-        raise ValueError(f"edge_capsule {face}: the box is thinner along {'xyz'[axis]} than the capsule's radius")
-    offset = np.zeros(3)
-    offset[axis] = sign * (half[axis] - radius)
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, np.asarray(box.quat, dtype=float))
-    to_along = {0: [np.sqrt(0.5), 0, np.sqrt(0.5), 0], 1: [np.sqrt(0.5), -np.sqrt(0.5), 0, 0], 2: [1, 0, 0, 0]}[along]
-    quat = np.zeros(4)
-    mujoco.mju_mulQuat(quat, np.asarray(box.quat, dtype=float), np.asarray(to_along, dtype=float))
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, max(half[along] - radius, 1e-4), 0],
-                  pos=np.asarray(box.pos, dtype=float) + rot.reshape(3, 3) @ offset, quat=quat,
-                  contype=box.contype, conaffinity=box.conaffinity, margin=box.margin, gap=box.gap,
-                  friction=box.friction, condim=box.condim, solref=box.solref, solimp=box.solimp,
-                  group=box.group, rgba=box.rgba)
 
 
 def build_physics_model(config: SceneConfig, drop_visual: bool = True) -> mujoco.MjModel:
@@ -186,7 +155,7 @@ def build_physics_model(config: SceneConfig, drop_visual: bool = True) -> mujoco
     for _, sel in selectors:
         _check_selector(config.name, sel)
     used = [False] * len(selectors)
-    doomed, edge_capsules = [], []
+    doomed = []
     for gid, geom in enumerate(spec.geoms):
         body = original.body(original.geom_bodyid[gid]).name
         gtype = int(original.geom_type[gid])
@@ -218,12 +187,6 @@ def build_physics_model(config: SceneConfig, drop_visual: bool = True) -> mujoco
                 raise ValueError(f"scene {config.name!r}: selector {sel}: inflate applies to boxes only")
             geom.size = np.asarray(geom.size) + sel["inflate"]
             geom.gap = geom.gap + sel["inflate"]
-        if "edge_capsule" in sel:
-            if geom.type != mujoco.mjtGeom.mjGEOM_BOX:
-                raise ValueError(f"scene {config.name!r}: selector {sel}: edge_capsule applies to boxes only")
-            edge_capsules.append((spec.body(original.body(original.geom_bodyid[gid]).name), geom, sel["edge_capsule"]))
-    for body, box, face in edge_capsules:  # after the loop over geoms: adding one must not shift their indices
-        add_edge_capsule(body, box, face)
     unused = [sel for (_, sel), u in zip(selectors, used) if not u]
     if unused:
         raise ValueError(f"scene {config.name!r}: selectors matched no colliding geom: {unused}")

@@ -20,7 +20,7 @@ def test_physics_model_keeps_inertia_and_drops_meshes(drawer_models):
     assert phys.nmesh == 0 and mujoco.mjtGeom.mjGEOM_MESH not in phys.geom_type
     names = {phys.geom(g).name for g in range(phys.ngeom)}
     assert {"rightclaw_it", "leftclaw_it", "rightpad_geom", "leftpad_geom"} <= names
-    assert phys.ngeom == 10  # 4 finger boxes + 3 handle capsules + drawer front panel, its edge capsule + case top
+    assert phys.ngeom == 9  # 4 finger boxes + 3 handle capsules + drawer front panel + case top
     assert phys.opt.iterations == 4 and phys.opt.ls_iterations == 8
     assert phys.opt.timestep == vis.opt.timestep == 0.0025
     # same joints and actuators, so qpos/ctrl layouts match the visual model
@@ -65,36 +65,18 @@ def test_bad_scene_inputs_raise_clear_errors():
 def test_index_selector_barrier_role_and_inflated_boxes(drawer_models):
     phys, vis = drawer_models
     boxes = [g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and phys.geom_gap[g] > 0]
-    assert [phys.body(phys.geom_bodyid[g]).name for g in boxes] == ["drawercase_link"]  # the panel is not grown
-    case = boxes[0]
-    np.testing.assert_allclose(phys.geom_size[case], vis.geom_size[41] + 0.001)  # the scene file's geom index
-    assert phys.geom_gap[case] == pytest.approx(0.001)
+    by_body = {phys.body(phys.geom_bodyid[g]).name: g for g in boxes}
+    assert sorted(by_body) == ["drawer_link", "drawercase_link"]
+    for body, index in (("drawer_link", 44), ("drawercase_link", 41)):  # the scene file's geom indices
+        g = by_body[body]
+        np.testing.assert_allclose(phys.geom_size[g], vis.geom_size[index] + 0.001)
+        assert phys.geom_gap[g] == pytest.approx(0.001)
+    case, panel = by_body["drawercase_link"], by_body["drawer_link"]
     assert (phys.geom_contype[case], phys.geom_conaffinity[case]) == scene.ROLE_BITS["barrier"]
     gripper_type, _ = scene.ROLE_BITS["gripper"]
     object_type, _ = scene.ROLE_BITS["object"]
     assert gripper_type & phys.geom_conaffinity[case] and not object_type & phys.geom_conaffinity[case]
-
-
-def test_edge_capsule_lies_inside_the_panel_tangent_to_its_top(drawer_models):
-    """Panel (geom 44): half sizes x 0.1, y 0.008, z 0.052 -> a capsule along x, radius 0.008, its top at the
-    panel's top face (z + 0.052), ends inside the panel, same collision bits as the panel."""
-    phys, vis = drawer_models
-    link = phys.body("drawer_link").id
-    panel = next(g for g in range(phys.ngeom) if phys.geom_bodyid[g] == link and phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX)
-    capsules = [g for g in range(phys.ngeom) if phys.geom_bodyid[g] == link
-                and phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE and phys.geom_size[g][0] == pytest.approx(0.008)]
-    assert len(capsules) == 1
-    cap = capsules[0]
-    np.testing.assert_allclose(phys.geom_size[panel], vis.geom_size[44])  # plain
-    np.testing.assert_allclose(phys.geom_size[cap][:2], [0.008, 0.1 - 0.008])
-    axis = np.zeros(9)
-    mujoco.mju_quat2Mat(axis, phys.geom_quat[cap])
-    np.testing.assert_allclose(np.abs(axis.reshape(3, 3)[:, 2]), [1, 0, 0], atol=1e-9)  # capsule axis = x
-    np.testing.assert_allclose(phys.geom_pos[cap], vis.geom_pos[44] + [0, 0, 0.052 - 0.008], atol=1e-9)
-    assert (phys.geom_contype[cap], phys.geom_conaffinity[cap]) == (phys.geom_contype[panel], phys.geom_conaffinity[panel])
-    with pytest.raises(ValueError, match="edge_capsule must be one of"):
-        scene.build_physics_model(scene.SceneConfig(name="t", xml="sawyer_xyz/sawyer_drawer.xml",
-                                                    colliders={"object": ({"index": 44, "edge_capsule": "top"},)}))
+    assert phys.geom_contype[panel] == object_type
 
 
 def test_bad_inflate_and_solver_keys_raise():
@@ -110,8 +92,7 @@ def test_bad_inflate_and_solver_keys_raise():
 def test_drop_visual_false_keeps_names_and_the_same_contacts():
     config = scene.SceneConfig.load("drawer")
     stripped, kept = scene.build_physics_model(config), scene.build_physics_model(config, drop_visual=False)
-    edge_capsules = 1  # added, not kept
-    assert kept.ngeom == scene.visual_model("drawer").ngeom + edge_capsules and kept.geom("objGeom").id >= 0
+    assert kept.ngeom == scene.visual_model("drawer").ngeom and kept.geom("objGeom").id >= 0
     colliding = [g for g in range(kept.ngeom) if kept.geom_contype[g] or kept.geom_conaffinity[g]]
     assert len(colliding) == stripped.ngeom
     np.testing.assert_array_equal(kept.geom_size[colliding], stripped.geom_size)

@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
-# Session 5, GPU call 2 (~550 s; carries wheels_warp/b, the machine still warm from session_k.sh, which carried
+# Session 5, GPU call 3 (the machine still warm from session_k.sh and session_m.sh, which carried
 # wheels/, .gl/ and wheels_warp/a): issue 10 on the GPU.  (1) render backends side by side at 4,096 envs, 84 and
 # 224 px, warp vs the multiprocess EGL renderer, each against the same-run single-process mujoco.Renderer, with
 # fidelity and a rollout rendering every 8 env steps; (2) MJX-Warp physics on the unmodified drawer scene, raw and through the env API;
 # (3) the training iteration with robocot's video reward rendered by warp (bench train, 1 and 8 seeds).
 # Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_l.sh
 set -uo pipefail
+[ -d wheels ] || { echo "wheels/ missing: a fresh machine, not the warm one of the previous call; stopping"; exit 3; }
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_l}; mkdir -p "$OUT"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false WARP_CACHE_PATH=/tmp/warp_cache
 log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
 log "$(nvidia-smi --query-gpu=name,memory.total --format=csv,noheader); $(python3 -c 'import warp; print("warp", warp.__version__)' 2>&1 | tail -1)"
-[ -d wheels ] || log "wheels/ missing: this is a fresh machine, not the warm one session_k.sh used"
 part() {
   local name=$1 limit=$2; shift 2
   log "start $name (limit ${limit}s): $*"

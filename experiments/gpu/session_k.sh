@@ -18,7 +18,7 @@ for n in $SEEDS; do
   ( XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${WARM_LIMIT:-330}" python3 -m robocot_jax.bench sweep --seeds $n \
       --iters 1 --json > /tmp/warm_$n.jsonl 2> /tmp/warm_$n.err; echo "[$(date +%T)] warm-up $n seeds rc=$?" >> "$OUT/log.txt" ) &
 done
-PIXEL_SEEDS=${PIXEL_SEEDS:-1 8 32}  # issue 4's pixels rows (bench train, host mujoco.Renderer frames at 84 px)
+PIXEL_SEEDS=${PIXEL_SEEDS-1 8 32}  # issue 4's pixels rows (bench train, host mujoco.Renderer frames at 84 px)
 for n in $PIXEL_SEEDS; do
   ( XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${WARM_LIMIT:-330}" python3 -m robocot_jax.bench train --obs pixels --seeds $n \
       --iters 1 --json > /tmp/warm_px_$n.jsonl 2> /tmp/warm_px_$n.err; echo "[$(date +%T)] warm-up pixels $n seeds rc=$?" >> "$OUT/log.txt" ) &
@@ -33,8 +33,10 @@ log "start sweep (limit ${SWEEP_LIMIT:-200}s)"
 XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${SWEEP_LIMIT:-200}" python3 -m robocot_jax.bench sweep --seeds $SEEDS \
   --iters 2 --json > "$OUT/sweep.jsonl" 2> /tmp/sweep.err
 log "end sweep rc=$?"; tail -n 5 /tmp/sweep.err >> "$OUT/log.txt"
-log "start pixels (limit ${PIXELS_LIMIT:-150}s)"
-XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${PIXELS_LIMIT:-150}" python3 -m robocot_jax.bench train --obs pixels \
-  --seeds "$(echo $PIXEL_SEEDS | tr ' ' ,)" --iters 2 --json > "$OUT/train_pixels.jsonl" 2> /tmp/pixels.err
-log "end pixels rc=$?"; tail -n 5 /tmp/pixels.err >> "$OUT/log.txt"
+if [ -n "$PIXEL_SEEDS" ]; then
+  log "start pixels (limit ${PIXELS_LIMIT:-150}s)"
+  XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${PIXELS_LIMIT:-150}" python3 -m robocot_jax.bench train --obs pixels \
+    --seeds "$(echo $PIXEL_SEEDS | tr ' ' ,)" --iters 2 --json > "$OUT/train_pixels.jsonl" 2> /tmp/pixels.err
+  log "end pixels rc=$?"; tail -n 5 /tmp/pixels.err >> "$OUT/log.txt"
+fi
 log "session_k done"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Session 5, GPU call 3 (the machine still warm from session_k.sh and session_m.sh, which carried
-# wheels/, .gl/ and wheels_warp/a): issue 10 on the GPU.  (1) render backends side by side at 4,096 envs, 84 and
+# wheels/, .gl/, wheels_warp/a and wheels_warp/b; setup.sh unpacks warp from them): issue 10 on the GPU.  (1) render backends side by side at 4,096 envs, 84 and
 # 224 px, warp vs the multiprocess EGL renderer, each against the same-run single-process mujoco.Renderer, with
 # fidelity and a rollout rendering every 8 env steps; (2) MJX-Warp physics on the unmodified drawer scene, raw and through the env API;
 # (3) the training iteration with robocot's video reward rendered by warp (bench train, 1 and 8 seeds).

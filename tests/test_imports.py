@@ -1,12 +1,14 @@
-"""Importing the package keeps stdout clean, so `--json` CLIs print JSON lines only."""
+"""Importing the envs package keeps stdout clean, so `--json` CLIs print JSON lines only."""
 
 import subprocess
 import sys
 
 
 def test_mjx_import_noise_goes_to_stderr():
-    """mjx 3.6 prints "Failed to import warp" to stdout when warp-lang is absent; after `import robocot_jax`
-    that goes to stderr (without warp installed this fails if the package's quiet import is removed)."""
-    code = "import robocot_jax; from mujoco import mjx; print('ok')"
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
-    assert result.stdout == "ok\n", result.stdout
+    """mjx 3.6 prints "Failed to import warp" to stdout when warp-lang is absent; `import robocot_jax.envs`
+    (which every CLI that uses mjx goes through) sends it to stderr, and still sets MUJOCO_GL first."""
+    code = "import os, robocot_jax.envs; from mujoco import mjx; print('ok', bool(os.environ.get('MUJOCO_GL')))"
+    env = {k: v for k, v in __import__("os").environ.items() if k != "MUJOCO_GL"}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True,
+                            env=env)
+    assert result.stdout == "ok True\n", result.stdout

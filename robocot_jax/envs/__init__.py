@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from robocot_jax.utils.jax_setup import setup_rendering
+from robocot_jax.utils.jax_setup import import_mjx_quietly
 
-setup_rendering()  # MUJOCO_GL must be set before mujoco is first imported (below); keeps a user's choice
+import_mjx_quietly()  # sets MUJOCO_GL before mujoco is first imported (keeps a user's choice); mjx's prints -> stderr
 
 from robocot_jax.envs.env import EnvConfig, MetaWorldEnv, State  # noqa: E402
 from robocot_jax.envs.tasks import PAPER10, TASKS, get_task  # noqa: E402

@@ -42,3 +42,20 @@ def setup_rendering() -> str:
     os.environ.setdefault("MUJOCO_GL", backend)
     os.environ.setdefault("PYOPENGL_PLATFORM", backend)
     return backend
+
+
+def import_mjx_quietly() -> None:
+    """Import `mujoco.mjx` once, its stdout prints sent to stderr: mjx 3.6 prints "Failed to import warp" to
+    stdout when warp-lang is absent, which would break the JSON-lines output of `bench ... --json` and
+    `envs.check --json`. Sets MUJOCO_GL first (mujoco reads it when first imported). The CLIs call this."""
+    import contextlib
+    import sys
+
+    if "mujoco.mjx" in sys.modules:
+        return
+    setup_rendering()
+    with contextlib.redirect_stdout(sys.stderr):
+        try:
+            import mujoco.mjx  # noqa: F401
+        except ImportError:
+            pass

@@ -61,6 +61,7 @@ class TrainConfig:
     # env physics (robocot_jax.envs.physics): auto = native (C MuJoCo, ~30x MJX on a CPU) on CPUs, jax (MJX)
     # on accelerators; both step the same compiled scene. config.json records the resolved name.
     physics: str = "auto"
+    native_threads: int = 0  # native physics: C MuJoCo worker threads (0: one per core); other backends ignore it
     envs_per_seed: int = 1  # parallel envs per seed; 1 keeps DrQ-v2's update-to-data ratio
     action_repeat: int = 2
     episode_frames: int = 0  # 0: the env's max_episode_steps (500 for MetaWorld)
@@ -113,6 +114,7 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (cfg.obs in OBS_TYPES, f"obs must be one of {OBS_TYPES}; got {cfg.obs!r}"),
         (cfg.judge in JUDGES, f"judge must be one of {JUDGES}; got {cfg.judge!r}"),
         (cfg.action_repeat >= 1, f"action_repeat must be >= 1; got {cfg.action_repeat}"),
+        (cfg.native_threads >= 0, f"native_threads must be >= 0 (0: one per core); got {cfg.native_threads}"),
         (cfg.envs_per_seed >= 1, f"envs_per_seed must be >= 1; got {cfg.envs_per_seed}"),
         (cfg.frames > 0, f"frames must be > 0; got {cfg.frames}"),
         (cfg.agent.nstep >= 1, f"agent.nstep must be >= 1; got {cfg.agent.nstep}"),

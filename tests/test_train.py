@@ -93,6 +93,7 @@ def test_config_flags_and_errors(capsys):
     assert "method must be one of" in capsys.readouterr().err
     for bad, message in [(["--seeds", "a,b"], "--seeds"), (["--agent.nstep", "x"], "--agent.nstep must be int"),
                          (["--agent.stddev_schedule", "cos(1)"], "stddev_schedule"), (["--video", "maybe"], "true or false"),
-                         (["--render_backend", "madrona"], "render_backend must be one of")]:
+                         (["--render_backend", "madrona"], "render_backend must be one of"),
+                         (["--native_threads", "-1"], "native_threads must be >= 0")]:
         with pytest.raises(ValueError, match=message):
             train.parse_args(bad)

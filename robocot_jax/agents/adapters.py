@@ -31,7 +31,7 @@ def make_env(cfg: TrainConfig):
     from robocot_jax.envs.physics import resolve_backend
 
     length = {"episode_length": cfg.episode_frames} if cfg.episode_frames else {}
-    return envs.make(cfg.task, backend=resolve_backend(cfg.physics), **length)
+    return envs.make(cfg.task, backend=resolve_backend(cfg.physics), native_threads=cfg.native_threads, **length)
 
 
 def episode_len(cfg: TrainConfig, env) -> int:

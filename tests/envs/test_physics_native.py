@@ -93,3 +93,10 @@ def test_native_env_tracks_metaworld_hand():
     assert 1000 * parity.hand_tracking_error(env, ref, vecs, steps=50, seed=0) <= 5.0
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     assert bool(jnp.isfinite(jax.jit(env.step)(state, jnp.ones(4)).obs).all())
+
+
+def test_train_config_native_threads_reaches_the_env():
+    from robocot_jax.agents import adapters
+
+    cfg = validate(dataclasses.replace(TrainConfig(), task="button-press-topdown-v3", physics="native", native_threads=3))
+    assert adapters.make_env(cfg).config.native_threads == 3

@@ -47,13 +47,14 @@ def setup_rendering() -> str:
 def import_mjx_quietly() -> None:
     """Import `mujoco.mjx` once, its stdout prints sent to stderr: mjx 3.6 prints "Failed to import warp" to
     stdout when warp-lang is absent, which would break the JSON-lines output of `bench ... --json` and
-    `envs.check --json`. Sets MUJOCO_GL first (mujoco reads it when first imported). The CLIs call this."""
+    `envs.check --json`. Sets MUJOCO_GL first (mujoco reads it when first imported). `robocot_jax.envs`
+    calls this on import, so every CLI that steps or renders an env goes through it."""
     import contextlib
     import sys
 
+    setup_rendering()
     if "mujoco.mjx" in sys.modules:
         return
-    setup_rendering()
     with contextlib.redirect_stdout(sys.stderr):
         try:
             import mujoco.mjx  # noqa: F401

@@ -6,22 +6,12 @@
 set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_i}; mkdir -p "$OUT"
-log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
 log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores"
 task=button-press-topdown-v3; std=${STD:-linear(1.0,0.1,100000)}
-log "start learn $task std $std (limit ${LEARN_LIMIT:-480}s)"
-( XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 timeout "${LEARN_LIMIT:-480}" python3 -m robocot_jax.train --task $task --method oracle \
-    --obs state --seeds 0,1,2 --envs_per_seed 16 --frames 200000 --video false --agent.stddev_schedule "$std" \
-    --out /tmp/runs/check > /tmp/learn.log 2>&1
-  echo "[$(date +%T)] end learn rc=$?" >> "$OUT/log.txt" ) &
-( while sleep 10; do cp /tmp/runs/check/eval.csv "$OUT/eval_$task.csv" 2>/dev/null; cp /tmp/runs/check/train.csv "$OUT/train_$task.csv" 2>/dev/null; done ) &
-copier=$!  # a call cut short by the device budget still returns the curve so far
+learn_check_start "$task" "$std" "${LEARN_LIMIT:-480}" 0.45
 log "start env (limit ${ENV_LIMIT:-150}s)"
 XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 timeout "${ENV_LIMIT:-150}" python3 -m robocot_jax.bench env --tasks drawer-open-v3 \
   --batch 4096 8192 --steps 200 --repeats 2 --metaworld-steps 500 --json > "$OUT/env.jsonl" 2> /tmp/env.err
 log "end env rc=$?"; tail -n 3 /tmp/env.err >> "$OUT/log.txt"
-wait %1
-kill $copier 2>/dev/null
-tail -n 3 /tmp/learn.log | tr '\r' '\n' | tail -n 3 >> "$OUT/log.txt"
-cp /tmp/runs/check/eval.csv "$OUT/eval_$task.csv"; cp /tmp/runs/check/train.csv "$OUT/train_$task.csv"
+learn_check_finish
 log "session_i done"

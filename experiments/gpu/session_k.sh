@@ -11,7 +11,6 @@
 set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_k}; mkdir -p "$OUT"
-log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
 log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores"
 SEEDS=${SEEDS:-1 8 32 128}
 for n in $SEEDS; do

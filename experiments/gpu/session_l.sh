@@ -10,14 +10,7 @@ set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_l}; mkdir -p "$OUT"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false WARP_CACHE_PATH=/tmp/warp_cache
-log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
 log "$(nvidia-smi --query-gpu=name,memory.total --format=csv,noheader); $(python3 -c 'import warp; print("warp", warp.__version__)' 2>&1 | tail -1)"
-part() {
-  local name=$1 limit=$2; shift 2
-  log "start $name (limit ${limit}s): $*"
-  timeout "$limit" "$@" >> "$OUT/$name.jsonl" 2> "/tmp/$name.err"; local rc=$?
-  tail -n 8 "/tmp/$name.err" >> "$OUT/log.txt"; log "end $name rc=$rc"
-}
 part render "${RENDER_LIMIT:-240}" python3 -m robocot_jax.bench render --json --task drawer-open-v3 --camera corner2 \
   --repeats 2 --baseline-frames 64 --workers 16 --backend warp multiprocess --batch 4096 --size 84 224 --every 8 --fidelity
 part physics_warp "${PHYSICS_LIMIT:-60}" python3 -m robocot_jax.envs.physics_warp drawer-open-v3 4096 100

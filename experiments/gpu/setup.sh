@@ -29,3 +29,32 @@ if [ -f /tmp/warp_parts/warp_so_xz_01 ] && [ ! -f /tmp/warp_site/warp/bin/warp.s
     && cat /tmp/warp_parts/warp_so_xz_0* | xz -d > /tmp/warp_site/warp/bin/warp.so
 fi
 [ -f /tmp/warp_site/warp/bin/warp.so ] && export PYTHONPATH="/tmp/warp_site:$PYTHONPATH"
+
+# Helpers for the session scripts (they read $OUT when called, so set OUT after sourcing this file).
+log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
+part() {  # part NAME LIMIT CMD...: CMD's stdout -> $OUT/NAME.jsonl, the tail (PART_TAIL lines) of its stderr -> log
+  local name=$1 limit=$2; shift 2
+  log "start $name (limit ${limit}s): $*"
+  timeout "$limit" "$@" >> "$OUT/$name.jsonl" 2> "/tmp/$name.err"; local rc=$?
+  tail -n "${PART_TAIL:-8}" "/tmp/$name.err" >> "$OUT/log.txt"; log "end $name rc=$rc"
+}
+# Issue 4's learning check (oracle reward, state obs, seeds 0-2 x 16 envs, 200k frames) in the background, its
+# CSVs copied into $OUT every 10 s (a call cut short by the device budget still returns the curve so far).
+learn_check_start() {  # learn_check_start TASK STDDEV_SCHEDULE LIMIT_S GPU_MEMORY_FRACTION
+  LEARN_TASK=$1
+  log "start learn $1 std $2 (limit ${3}s)"
+  ( XLA_PYTHON_CLIENT_MEM_FRACTION=$4 timeout "$3" python3 -m robocot_jax.train --task "$1" --method oracle \
+      --obs state --seeds 0,1,2 --envs_per_seed 16 --frames 200000 --video false --agent.stddev_schedule "$2" \
+      --out /tmp/runs/check > /tmp/learn.log 2>&1
+    echo "[$(date +%T)] end learn rc=$?" >> "$OUT/log.txt" ) &
+  LEARN_PID=$!
+  ( while sleep 10; do cp /tmp/runs/check/eval.csv "$OUT/eval_$1.csv" 2>/dev/null
+      cp /tmp/runs/check/train.csv "$OUT/train_$1.csv" 2>/dev/null; done ) &
+  LEARN_COPIER_PID=$!
+}
+learn_check_finish() {  # waits for the learn run, then its log tail and final CSVs
+  wait "$LEARN_PID"
+  kill "$LEARN_COPIER_PID" 2>/dev/null
+  tail -n 3 /tmp/learn.log | tr '\r' '\n' | tail -n 3 >> "$OUT/log.txt"
+  cp /tmp/runs/check/eval.csv "$OUT/eval_$LEARN_TASK.csv"; cp /tmp/runs/check/train.csv "$OUT/train_$LEARN_TASK.csv"
+}

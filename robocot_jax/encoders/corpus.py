@@ -1,13 +1,15 @@
 """Caption corpus: rendered MetaWorld clips captioned from state, for pretraining the default encoder.
 
     python -m robocot_jax.encoders.corpus --tasks heldout --out DIR [--episodes N] [--size 64] [--frames 30]
-        [--seed S] [--workers K]
+        [--seed S] [--workers K] [--render-backend inline|renderer|multiprocess|warp] [--render-workers R]
 
 Per task and per repetition it rolls out every behaviour in `EPISODE_KINDS` (expert, noisy expert, random,
 failures), renders frames at `--size` from the task cameras (repetition r uses camera r mod 3, the same for
 every kind, so the camera says nothing about the kind), cuts windows the way the reward does (an end every
 `--window-stride` frames, each window the last `--frames` frames before it, shorter at the start:
 `corpus_rollout.window_spans`) and captions each from the state (`corpus_captions.window_kind`).
+`--render-backend` other than inline records states instead and renders each task's episodes in one batch
+(`corpus_render`; multiprocess or warp on a GPU machine).
 
 Layout of DIR: `episodes/<task>/<kind>_<rep>.npz` (uint8 frames + state traces), `index.jsonl` (one row per
 window: task, family, kind, episode file, start, caption, caption kind, all wordings, success, dense reward),
@@ -30,7 +32,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from robocot_jax.encoders.corpus_captions import caption_tasks, vocabulary, window_kind
-from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, Episode, episode_seed,
+from robocot_jax.encoders.corpus_render import INLINE, check_backend, render_episodes
+from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, STORED_FIELDS, Episode, episode_seed,
                                                  make_policy, make_source, rollout, window_spans)
 
 SPLITS = ("heldout", "all")
@@ -72,12 +75,14 @@ class CorpusConfig:
     steps: int = 160  # env steps per episode
     seed: int = 0
     source: str = "metaworld"
+    render_backend: str = INLINE  # or a batched backend: corpus_render.render_backends()
     kinds: tuple[str, ...] = EPISODE_KINDS
 
     def __post_init__(self) -> None:
         for name in ("episodes", "size", "frames", "window_stride", "frame_every", "steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"CorpusConfig.{name} must be >= 1; got {getattr(self, name)}")
+        check_backend(self.render_backend)
         bad = [k for k in self.kinds if k not in EPISODE_KINDS]
         if bad:
             raise ValueError(f"episode kinds must be from {EPISODE_KINDS}; got {bad}")
@@ -102,30 +107,59 @@ def caption_rows(task: str, episode: Any, cfg: CorpusConfig, *, kind: str, rel_f
     return rows
 
 
-def build_task(task: str, out: str, cfg: CorpusConfig) -> list[dict]:
-    """Roll out, store and caption every episode of one task (one worker's job)."""
+def build_task(task: str, out: str, cfg: CorpusConfig) -> tuple[list[dict], list[tuple[str, str, Episode]], dict]:
+    """Roll out, caption and (inline) store every episode of one task (one worker's job).
+
+    Returns (index rows, episodes still to render as (file, camera, episode), {camera: source.render_setup()}); the last
+    two are empty for `render_backend="inline"`, whose episodes are rendered and stored here.
+    """
+    inline = cfg.render_backend == INLINE
     rows: list[dict] = []
+    pending: list[tuple[str, str, Episode]] = []
     sources: dict[str, Any] = {}
     try:
         for rep in range(cfg.episodes):
             camera = CAMERAS[rep % len(CAMERAS)]
             if camera not in sources:
-                sources[camera] = make_source(cfg.source, task, cfg.size, camera)
-            for kind_index, kind in enumerate(cfg.kinds):
+                sources[camera] = make_source(cfg.source, task, cfg.size, camera, render=inline)
+            for kind in cfg.kinds:
                 rel = f"episodes/{task}/{kind}_{rep:03d}.npz"
                 episode = _stored_episode(Path(out) / rel, cfg)
                 if episode is None:
                     seed = episode_seed(cfg.seed, task, rep * len(EPISODE_KINDS) + EPISODE_KINDS.index(kind))
                     policy = make_policy(kind, task, np.random.default_rng(seed))
-                    episode = rollout(sources[camera], policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every)
-                    (Path(out) / rel).parent.mkdir(parents=True, exist_ok=True)
-                    np.savez(Path(out) / f"{rel}.tmp.npz", **dataclasses.asdict(episode))
-                    (Path(out) / f"{rel}.tmp.npz").rename(Path(out) / rel)  # never leave a half-written episode
+                    episode = rollout(sources[camera], policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every,
+                                      render=inline)
+                    if inline:
+                        save_episode(Path(out) / rel, episode)
+                    else:
+                        pending.append((rel, camera, episode))
                 rows += caption_rows(task, episode, cfg, kind=kind, rel_file=rel, camera=camera)
+        setups = {} if inline else {camera: source.render_setup() for camera, source in sources.items()}
     finally:
         for source in sources.values():
             source.close()
-    return rows
+    return rows, pending, setups
+
+
+def render_pending(out: str | Path, pending: list[tuple[str, str, Episode]], setups: dict, cfg: CorpusConfig,
+                   workers: int = 0) -> None:
+    """Draw the frames of `build_task`'s pending episodes with `cfg.render_backend`, one batch per camera; store."""
+    by_camera: dict[str, list[tuple[str, Episode]]] = {}
+    for rel, camera, episode in pending:
+        by_camera.setdefault(camera, []).append((rel, episode))
+    for camera, items in by_camera.items():
+        rendered = render_episodes(setups[camera], [e for _, e in items], cfg.size, cfg.render_backend, workers=workers)
+        for (rel, _), episode in zip(items, rendered):
+            save_episode(Path(out) / rel, episode)
+
+
+def save_episode(path: Path, episode: Episode) -> None:
+    """Write an episode file atomically (never leave a half-written episode)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name.replace(".npz", ".tmp.npz"))
+    np.savez(tmp, **episode.arrays())
+    tmp.rename(path)
 
 
 def _stored_episode(path: Path, cfg: CorpusConfig) -> Episode | None:
@@ -134,14 +168,14 @@ def _stored_episode(path: Path, cfg: CorpusConfig) -> Episode | None:
         return None
     try:
         with np.load(path) as data:
-            stored = Episode(**{f.name: data[f.name] for f in dataclasses.fields(Episode)})
+            stored = Episode(**{name: data[name] for name in STORED_FIELDS})
     except (OSError, ValueError, KeyError, zipfile.BadZipFile):  # a file cut short by a killed build
         return None
     expected = (cfg.steps // cfg.frame_every + 1, cfg.size, cfg.size, 3)
     return stored if stored.frames.shape == expected else None
 
 
-def _build_task_star(job: tuple[str, str, CorpusConfig]) -> list[dict]:
+def _build_task_star(job: tuple[str, str, CorpusConfig]) -> tuple[list[dict], list, dict]:
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
@@ -149,21 +183,37 @@ def _build_task_star(job: tuple[str, str, CorpusConfig]) -> list[dict]:
 
 
 def build_corpus(tasks: Sequence[str], out: str | Path, cfg: CorpusConfig, *, workers: int = 1,
-                 progress: bool = True) -> Path:
-    """Build the corpus for `tasks` into `out`; returns the index path."""
+                 progress: bool = True, render_workers: int = 0) -> Path:
+    """Build the corpus for `tasks` into `out`; returns the index path.
+
+    workers: processes rolling out tasks; render_workers: processes of the multiprocess render backend (0: one
+    per core)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(task, str(out), cfg) for task in tasks]
     t0 = time.time()
+    rows: list[dict] = []
+    render_seconds = 0.0
+
+    def collect(results: Iterable) -> None:  # batched backends render here, while the pool rolls out the next tasks
+        nonlocal render_seconds
+        for task_rows, pending, setups in _progress(results, len(jobs), progress):
+            rows.extend(task_rows)
+            t_render = time.time()
+            render_pending(out, pending, setups, cfg, workers=render_workers)
+            render_seconds += time.time() - t_render
+
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            results = list(_progress(pool.imap(_build_task_star, jobs), len(jobs), progress))
+            collect(pool.imap(_build_task_star, jobs))
     else:
-        results = list(_progress(map(_build_task_star, jobs), len(jobs), progress))
-    rows = [row for task_rows in results for row in task_rows]
+        collect(map(_build_task_star, jobs))
     write_index(out, rows)
+    renderer = ("mujoco.Renderer inside MetaWorld's env" if cfg.render_backend == INLINE
+                else f"render backend {cfg.render_backend!r} on recorded states")
     meta = {"tasks": list(tasks), "config": dataclasses.asdict(cfg), "windows": len(rows),
-            "renderer": "mujoco.Renderer, shadows and reflections off", "seconds": round(time.time() - t0, 1)}
+            "renderer": renderer + ", shadows and reflections off", "seconds": round(time.time() - t0, 1),
+            "render_seconds": round(render_seconds, 1)}
     (out / META_FILE).write_text(json.dumps(meta, indent=1) + "\n")
     return out / INDEX_FILE
 
@@ -215,14 +265,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
                                 default=getattr(defaults, field.name))
     parser.add_argument("--kinds", default=",".join(EPISODE_KINDS), help=f"comma list from {EPISODE_KINDS}")
-    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--workers", type=int, default=1, help="processes rolling out tasks")
+    parser.add_argument("--render-workers", type=int, default=0,
+                        help="processes of the multiprocess render backend (0: one per core)")
     args = parser.parse_args(argv)
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(CorpusConfig) if f.name != "kinds"}
     cfg = CorpusConfig(**values, kinds=tuple(k for k in args.kinds.split(",") if k))
-    index = build_corpus(resolve_tasks(args.tasks), args.out, cfg, workers=max(1, args.workers))
+    index = build_corpus(resolve_tasks(args.tasks), args.out, cfg, workers=max(1, args.workers),
+                         render_workers=max(0, args.render_workers))
     rows = load_index(index.parent)
     counts = {}
     for row in rows:

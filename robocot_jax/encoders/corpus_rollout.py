@@ -4,6 +4,9 @@ A *rollout source* is anything with `reset(seed) -> obs`, `step(action) -> (obs,
 `render() -> uint8 [H, W, 3]` and `close()`, where obs is MetaWorld's 39-D observation (hand xyz, gripper
 opening, object xyz, ...) and info carries `success` and `obj_to_target`.  `SOURCES` maps a name to a
 constructor `(task, size, camera) -> source`; "metaworld" is MetaWorld's own CPU env, for all 50 tasks.
+A source that also has `sim_state() -> dict` (the render backends' SimStates fields) and `render_setup()`
+can roll out without rendering (`rollout(..., render=False)`): frames are then made afterwards, in one batch,
+by any `robocot_jax.envs.render_backends` backend (`corpus_render`).
 
 Behaviour policies (`EPISODE_KINDS`): the scripted expert, the expert with action noise, smoothed random
 actions, and three failures -- the expert with the gripper never closing, moving away from the object, and
@@ -12,6 +15,7 @@ hovering above it.  Everything is deterministic given the seed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import warnings
 import zlib
@@ -40,10 +44,12 @@ class MetaWorldSource:
     drawn from the env's own generator seeded at every reset, so an episode is a function of its seed).
 
     Frames come from `mujoco.Renderer` on the env's model/data at `size x size` from `camera`, with shadows
-    and reflections off (3x faster under OSMesa; the orientation equals `env.render()`'s).
+    and reflections off (3x faster under OSMesa; the orientation equals `env.render()`'s).  With
+    `render=False` no renderer is made; `sim_state()` then records what a render backend needs: qpos, qvel,
+    mocap and the positions of the bodies/sites MetaWorld moves at reset (found by probing two resets).
     """
 
-    def __init__(self, task: str, size: int, camera: str, *, shadows: bool = False):
+    def __init__(self, task: str, size: int, camera: str, *, shadows: bool = False, render: bool = True):
         import metaworld
         import mujoco
 
@@ -58,36 +64,86 @@ class MetaWorldSource:
         cameras = [env.model.camera(i).name for i in range(env.model.ncam)]
         if camera not in cameras:
             raise ValueError(f"camera {camera!r} not in {task}'s scene; cameras: {cameras}")
-        self.env, self.camera, self.task = env, camera, task
-        self.renderer = mujoco.Renderer(env.model, size, size)
-        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
-        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(shadows)
+        self.env, self.camera, self.task, self.shadows = env, camera, task, shadows
+        self._pristine = copy.copy(env.model)  # before any reset: the model a render backend draws
+        self.moved_bodies, self.moved_sites = (), ()
+        self.renderer = None
+        if render:
+            self.renderer = mujoco.Renderer(env.model, size, size)
+            self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
+            self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(shadows)
+        else:
+            self.moved_bodies, self.moved_sites = self._probe_moved()
+
+    def _probe_moved(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """Names of the bodies/sites whose positions differ from the pristine model after two resets."""
+        moved = [np.zeros(self._pristine.nbody, bool), np.zeros(self._pristine.nsite, bool)]
+        for seed in (0, 1):
+            self.reset(seed)
+            moved[0] |= self._differs("body")
+            moved[1] |= self._differs("site")
+        names = []
+        for kind, mask in zip(("body", "site"), moved):
+            found = tuple(getattr(self._pristine, kind)(int(i)).name for i in np.flatnonzero(mask))
+            if not all(found):
+                raise ValueError(f"{self.task}: an unnamed {kind} moves at reset; a render backend cannot address it")
+            names.append(found)
+        return names[0], names[1]
+
+    def _differs(self, kind: str) -> np.ndarray:
+        now, before = getattr(self.env.model, f"{kind}_pos"), getattr(self._pristine, f"{kind}_pos")
+        return np.abs(now - before).sum(axis=1) > 0
 
     def reset(self, seed: int) -> np.ndarray:
         self.env.seed(int(seed))  # MetaWorld's reset ignores its seed argument
         obs, _ = self.env.reset()
+        if self.renderer is None and self.moved_bodies + self.moved_sites:  # (not while probing)
+            self._check_moved()
         return np.asarray(obs, np.float64)
+
+    def _check_moved(self) -> None:
+        for kind, names in (("body", self.moved_bodies), ("site", self.moved_sites)):
+            ids = [getattr(self._pristine, kind)(n).id for n in names]
+            stray = np.flatnonzero(self._differs(kind) & ~np.isin(np.arange(len(self._differs(kind))), ids))
+            if len(stray):
+                raise ValueError(f"{self.task}: {kind} ids {stray.tolist()} moved at this reset but not when probed")
+
+    def sim_state(self) -> dict[str, np.ndarray]:
+        """The current state as the render backends' SimStates fields (one state, no batch axis)."""
+        model, data = self.env.model, self.env.data
+        return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "mocap_pos": data.mocap_pos.copy(),
+                "mocap_quat": data.mocap_quat.copy(),
+                "body_pos": np.array([model.body(n).pos for n in self.moved_bodies]).reshape(-1, 3),
+                "site_pos": np.array([model.site(n).pos for n in self.moved_sites]).reshape(-1, 3)}
+
+    def render_setup(self) -> dict[str, Any]:
+        """What a render backend needs to draw `sim_state()`s like `render()`: model, camera, moved names, shadows."""
+        return {"model": self._pristine, "camera": self.camera, "moved_bodies": self.moved_bodies,
+                "moved_sites": self.moved_sites, "shadows": self.shadows}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any]]:
         obs, reward, _, _, info = self.env.step(np.asarray(action, np.float32))
         return np.asarray(obs, np.float64), float(reward), info
 
     def render(self) -> np.ndarray:
+        if self.renderer is None:
+            raise RuntimeError("this source was made with render=False; render its sim_state()s with a backend")
         self.renderer.update_scene(self.env.data, camera=self.camera)
         return self.renderer.render().copy()
 
     def close(self) -> None:
-        self.renderer.close()
+        if self.renderer is not None:
+            self.renderer.close()
         self.env.close()
 
 
 SOURCES: dict[str, Callable[..., RolloutSource]] = {"metaworld": MetaWorldSource}
 
 
-def make_source(name: str, task: str, size: int, camera: str) -> RolloutSource:
+def make_source(name: str, task: str, size: int, camera: str, *, render: bool = True) -> RolloutSource:
     if name not in SOURCES:
         raise ValueError(f"rollout source must be one of {sorted(SOURCES)}; got {name!r}")
-    return SOURCES[name](task, size, camera)
+    return SOURCES[name](task, size, camera, render=render)
 
 
 def expert_policy(task: str) -> Any:
@@ -144,18 +200,34 @@ class Episode:
     obj_to_target: np.ndarray  # [N]
     success: np.ndarray  # [N] 0/1
     reward: np.ndarray  # [N] MetaWorld's dense reward of the step that produced the frame (0 for frame 0)
+    sim: dict[str, np.ndarray] | None = None  # [N, ...] per-frame sim states of a rollout(render=False); not stored
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The stored fields (what an episode file holds)."""
+        return {name: getattr(self, name) for name in STORED_FIELDS}
 
 
-def rollout(source: RolloutSource, policy: Callable, *, seed: int, steps: int, frame_every: int) -> Episode:
-    """Run `steps` env steps from `reset(seed)`, keeping a frame and the state every `frame_every` steps."""
+STORED_FIELDS = tuple(f.name for f in dataclasses.fields(Episode) if f.name != "sim")
+
+
+def rollout(source: RolloutSource, policy: Callable, *, seed: int, steps: int, frame_every: int,
+            render: bool = True) -> Episode:
+    """Run `steps` env steps from `reset(seed)`, keeping a frame and the state every `frame_every` steps.
+
+    render=False keeps `source.sim_state()` instead of a frame (`Episode.sim`; `frames` is then uint8 [N, 0, 0, 3]
+    until a render backend fills it in)."""
     if steps < frame_every or frame_every < 1:
         raise ValueError(f"need steps >= frame_every >= 1; got steps={steps}, frame_every={frame_every}")
     obs = source.reset(seed)
     rows: list[tuple] = []
+    sims: list[dict] = []
     first = {"obj_to_target": np.nan, "success": 0.0}
 
     def keep(obs: np.ndarray, reward: float, info: dict) -> None:
-        rows.append((source.render(), obs[HAND].copy(), obs[OBJ].copy(), float(obs[GRIP]),
+        if not render:
+            sims.append(source.sim_state())
+        frame = source.render() if render else np.zeros((0, 0, 3), np.uint8)
+        rows.append((frame, obs[HAND].copy(), obs[OBJ].copy(), float(obs[GRIP]),
                      float(info.get("obj_to_target", np.nan)), float(info.get("success", 0.0)), reward))
 
     keep(obs, 0.0, first)
@@ -166,7 +238,8 @@ def rollout(source: RolloutSource, policy: Callable, *, seed: int, steps: int, f
     frames, hand, obj, grip, o2t, succ, rew = (np.asarray(col) for col in zip(*rows))
     if np.isnan(o2t[0]):
         o2t[0] = o2t[1]  # reset returns no info; the first step's distance stands in
-    return Episode(frames.astype(np.uint8), hand, obj, grip, o2t, succ, rew)
+    sim = {k: np.stack([s[k] for s in sims]) for k in sims[0]} if sims else None
+    return Episode(frames.astype(np.uint8), hand, obj, grip, o2t, succ, rew, sim)
 
 
 def episode_seed(seed: int, task: str, index: int) -> int:

@@ -33,7 +33,8 @@ import numpy as np
 from scipy.stats import rankdata, spearmanr
 
 from robocot_jax.encoders.corpus import resolve_tasks
-from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, Episode, episode_seed, make_policy, make_source, rollout
+from robocot_jax.encoders.corpus_rollout import (EPISODE_KINDS, STORED_FIELDS, Episode, episode_seed, make_policy,
+                                                 make_source, rollout)
 
 POSITIVE_KIND = "expert"
 FAILURE_EVAL_KINDS = ("away", "hover", "random")
@@ -89,7 +90,7 @@ def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = N
         return task_rollouts(task, size, cfg)
     key = zlib.crc32(json.dumps([task, size, dataclasses.asdict(cfg)], sort_keys=True).encode())
     path = Path(cache) / f"{task}_{size}px_{key:08x}.npz"
-    fields = [f.name for f in dataclasses.fields(Episode)]
+    fields = STORED_FIELDS
     if path.is_file():
         with np.load(path) as data:
             return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in fields}) for i in range(cfg.episodes)]

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
-from corpus_testkit import TINY_TASKS, tiny_corpus
+from corpus_testkit import TINY_CORPUS, TINY_TASKS, tiny_corpus
 
 from robocot_jax.encoders import corpus
 from robocot_jax.encoders.corpus_captions import (KINDS, caption_tasks, paraphrase, synonym_groups, vocabulary,
@@ -118,3 +119,25 @@ def test_corpus_is_deterministic_across_worker_counts(tmp_path_factory):
     assert (one / "index.jsonl").read_text() == (two / "index.jsonl").read_text()
     for row in json.loads("[" + ",".join((one / "index.jsonl").read_text().split("\n")[:-1]) + "]")[::7]:
         np.testing.assert_array_equal(np.load(one / row["file"])["frames"], np.load(two / row["file"])["frames"])
+
+
+def test_batched_render_backend_matches_inline_frames(tmp_path_factory):
+    """Recording states and rendering them afterwards (one batch per task and camera) gives the inline corpus:
+    the same index (captions come from the same state traces) and nearly the same frames (the backend draws the
+    recorded qpos after mj_forward; inline frames carry the last physics substep's kinematics)."""
+    base = tmp_path_factory.getbasetemp()
+    inline = tiny_corpus(base)
+    batched = base / "tiny_corpus_renderer"
+    corpus.build_corpus(TINY_TASKS, batched, dataclasses.replace(TINY_CORPUS, render_backend="renderer"),
+                        progress=False)
+    rows = corpus.load_index(batched)
+    assert rows == corpus.load_index(inline)
+    meta = json.loads((batched / "meta.json").read_text())
+    assert "'renderer'" in meta["renderer"] and meta["config"]["render_backend"] == "renderer"
+    for name in sorted({r["file"] for r in rows}):
+        ours, ref = np.load(batched / name)["frames"], np.load(inline / name)["frames"]
+        assert ours.shape == ref.shape and ours.dtype == np.uint8
+        assert np.abs(ours.astype(float) - ref).mean() < 1.0, name  # measured <= 0.07 on 0-255
+        assert ours.std() > 5  # a real scene, not a blank buffer
+    with pytest.raises(ValueError, match="corpus render backend must be one of"):
+        dataclasses.replace(TINY_CORPUS, render_backend="madrona")

@@ -49,7 +49,8 @@ def as_states(sim: Any) -> tuple[SimStates, tuple[int, ...]]:
         raise ValueError(f"SimStates.qpos needs a leading batch axis; got shape {np.shape(sim.qpos)}")
     flat = [np.asarray(x) for x in sim]
     trailing = [x.shape[len(lead):] for x in flat]
-    return SimStates(*(x.reshape((-1,) + t) for x, t in zip(flat, trailing))), lead
+    count = int(np.prod(lead))  # explicit: a task that moves no body has 0-size body_pos, where -1 fails
+    return SimStates(*(x.reshape((count,) + t) for x, t in zip(flat, trailing))), lead
 
 
 @dataclasses.dataclass(frozen=True)

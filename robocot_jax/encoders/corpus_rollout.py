@@ -67,13 +67,14 @@ class MetaWorldSource:
         self.env, self.camera, self.task, self.shadows = env, camera, task, shadows
         self._pristine = copy.copy(env.model)  # before any reset: the model a render backend draws
         self.moved_bodies, self.moved_sites = (), ()
-        self.renderer = None
+        self.renderer, self._probed = None, False
         if render:
             self.renderer = mujoco.Renderer(env.model, size, size)
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(shadows)
         else:
             self.moved_bodies, self.moved_sites = self._probe_moved()
+            self._probed = True
 
     def _probe_moved(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """Names of the bodies/sites whose positions differ from the pristine model after two resets."""
@@ -97,14 +98,15 @@ class MetaWorldSource:
     def reset(self, seed: int) -> np.ndarray:
         self.env.seed(int(seed))  # MetaWorld's reset ignores its seed argument
         obs, _ = self.env.reset()
-        if self.renderer is None and self.moved_bodies + self.moved_sites:  # (not while probing)
+        if self._probed:
             self._check_moved()
         return np.asarray(obs, np.float64)
 
     def _check_moved(self) -> None:
         for kind, names in (("body", self.moved_bodies), ("site", self.moved_sites)):
-            ids = [getattr(self._pristine, kind)(n).id for n in names]
-            stray = np.flatnonzero(self._differs(kind) & ~np.isin(np.arange(len(self._differs(kind))), ids))
+            moved = self._differs(kind)
+            moved[[getattr(self._pristine, kind)(n).id for n in names]] = False
+            stray = np.flatnonzero(moved)
             if len(stray):
                 raise ValueError(f"{self.task}: {kind} ids {stray.tolist()} moved at this reset but not when probed")
 

@@ -27,7 +27,8 @@ XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${ENV_LIMIT:-150}" python3 -m roboc
   --batch 4096 8192 --steps 200 --repeats 2 --metaworld-steps 500 --json > "$OUT/env.jsonl" 2> /tmp/env.err
 log "end env rc=$?"; tail -n 3 /tmp/env.err >> "$OUT/log.txt"
 wait
-for n in $SEEDS; do tail -n 2 /tmp/warm_$n.err >> "$OUT/log.txt"; done
+mkdir -p "$OUT/warm"  # the warm-up rows ran concurrently: kept apart, labelled by their folder
+for n in $SEEDS; do tail -n 2 /tmp/warm_$n.err >> "$OUT/log.txt"; cp /tmp/warm_$n.jsonl "$OUT/warm/" 2>/dev/null; done
 log "start sweep (limit ${SWEEP_LIMIT:-200}s)"
 XLA_PYTHON_CLIENT_PREALLOCATE=false timeout "${SWEEP_LIMIT:-200}" python3 -m robocot_jax.bench sweep --seeds $SEEDS \
   --iters 2 --json > "$OUT/sweep.jsonl" 2> /tmp/sweep.err

@@ -1,0 +1,52 @@
+"""MJX step cost of the drawer scene with and without its two box colliders (front panel 44, top plate 41).
+
+    python experiments/drawer_box_cost.py [BATCH]   # one JSON row per variant: colliding geoms, contacts, steps/s
+
+Raw `mjx.step` under jit + vmap from the model's initial state (no env logic), 20 timed steps after the compile.
+Issue 2: the GPU env figure fell ~10x after these boxes were added (experiments/results/gpu_session6).
+"""
+
+import dataclasses
+import json
+import sys
+import time
+
+import jax
+
+from robocot_jax.envs.scene import SceneConfig, build_physics_model
+from robocot_jax.utils.jax_setup import import_mjx_quietly
+
+
+def variants() -> dict[str, SceneConfig]:
+    current = SceneConfig.load("drawer")
+    no_boxes = {role: tuple(s for s in sel if "index" not in s) for role, sel in current.colliders.items()
+                if role != "barrier"}
+    return {"current": current, "no_boxes": dataclasses.replace(current, colliders=no_boxes)}
+
+
+def main(batch: int) -> None:
+    import_mjx_quietly()
+    from mujoco import mjx
+
+    for name, config in variants().items():
+        model = build_physics_model(config)
+        mx = mjx.put_model(model)
+        data = jax.tree.map(lambda x: jax.numpy.broadcast_to(x, (batch,) + x.shape), mjx.make_data(mx))
+        step = jax.jit(jax.vmap(lambda d: mjx.step(mx, d)))
+        t0 = time.time()
+        data = jax.block_until_ready(step(data))
+        compile_s = time.time() - t0
+        t0 = time.time()
+        for _ in range(20):
+            data = step(data)
+        jax.block_until_ready(data)
+        seconds = (time.time() - t0) / 20
+        colliding = int(((model.geom_contype != 0) | (model.geom_conaffinity != 0)).sum())
+        print(json.dumps({"variant": name, "batch": batch, "colliding_geoms": colliding,
+                          "contact_slots": int(data._impl.contact.dist.shape[-1]), "compile_s": round(compile_s, 1),
+                          "physics_steps_per_s": round(batch / seconds, 1), "device": jax.devices()[0].device_kind}),
+              flush=True)
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 64)

@@ -24,6 +24,7 @@ HAS_WARP = importlib.util.find_spec("warp") is not None
 def _metaworld_env(**kwargs):
     env = metaworld.env_dict.ALL_V3_ENVIRONMENTS["drawer-open-v3"](**kwargs)
     env._partially_observable, env._freeze_rand_vec, env._set_task_called = False, False, True
+    env.seeded_rand_vec = True  # object positions from env.np_random (seeded by env.seed), not the global np.random
     return env
 
 
@@ -44,7 +45,8 @@ def drawer():
     rng = np.random.default_rng(0)
     rows = []
     for seed in (0, 1):
-        env.reset(seed=seed)
+        env.seed(seed)  # MetaWorld's reset ignores its seed argument: unseeded, two resets can place the drawer alike
+        env.reset()
         rows.append(_snapshot(env))
         for _ in range(5):
             env.step(rng.uniform(-1, 1, 4))

@@ -5,8 +5,9 @@
 # The sweep's four programs take ~170 s each to compile (CPU-bound), so four warm-up processes compile them in
 # parallel into the persistent compilation cache while the env bench runs (their GPU work starts only after
 # compiling; the log's timestamps show the env bench ended first); then one clean `bench sweep` process measures
-# the seed counts one after another, loading the compiled programs from the cache.  The warm-up rows are
-# discarded (they ran concurrently).  Carries wheels, .gl and wheels_warp/a (issue 10's warp, part 1 of 2).
+# the seed counts one after another, loading the compiled programs from the cache.  The warm-up rows ran
+# concurrently: they are kept apart in $OUT/warm/, not reported as measurements.
+# Carries wheels, .gl and wheels_warp/a (issue 10's warp, part 1 of 2).
 # Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_k.sh
 set -uo pipefail
 source experiments/gpu/setup.sh

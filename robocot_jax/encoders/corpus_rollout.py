@@ -67,29 +67,30 @@ class MetaWorldSource:
         self.env, self.camera, self.task, self.shadows = env, camera, task, shadows
         self._pristine = copy.copy(env.model)  # before any reset: the model a render backend draws
         self.moved_bodies, self.moved_sites = (), ()
-        self.renderer, self._probed = None, False
+        self.renderer = None
+        self._moved: dict[str, np.ndarray] | None = None  # kind -> mask of the bodies/sites moved at reset
         if render:
             self.renderer = mujoco.Renderer(env.model, size, size)
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(shadows)
         else:
-            self.moved_bodies, self.moved_sites = self._probe_moved()
-            self._probed = True
+            self._moved = self._probe_moved()
+            self.moved_bodies, self.moved_sites = (self._names(kind) for kind in ("body", "site"))
 
-    def _probe_moved(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        """Names of the bodies/sites whose positions differ from the pristine model after two resets."""
-        moved = [np.zeros(self._pristine.nbody, bool), np.zeros(self._pristine.nsite, bool)]
+    def _probe_moved(self) -> dict[str, np.ndarray]:
+        """Masks of the bodies/sites whose positions differ from the pristine model after two resets."""
+        moved = {"body": np.zeros(self._pristine.nbody, bool), "site": np.zeros(self._pristine.nsite, bool)}
         for seed in (0, 1):
             self.reset(seed)
-            moved[0] |= self._differs("body")
-            moved[1] |= self._differs("site")
-        names = []
-        for kind, mask in zip(("body", "site"), moved):
-            found = tuple(getattr(self._pristine, kind)(int(i)).name for i in np.flatnonzero(mask))
-            if not all(found):
-                raise ValueError(f"{self.task}: an unnamed {kind} moves at reset; a render backend cannot address it")
-            names.append(found)
-        return names[0], names[1]
+            for kind in moved:
+                moved[kind] |= self._differs(kind)
+        return moved
+
+    def _names(self, kind: str) -> tuple[str, ...]:
+        names = tuple(getattr(self._pristine, kind)(int(i)).name for i in np.flatnonzero(self._moved[kind]))
+        if not all(names):
+            raise ValueError(f"{self.task}: an unnamed {kind} moves at reset; a render backend cannot address it")
+        return names
 
     def _differs(self, kind: str) -> np.ndarray:
         now, before = getattr(self.env.model, f"{kind}_pos"), getattr(self._pristine, f"{kind}_pos")
@@ -98,25 +99,19 @@ class MetaWorldSource:
     def reset(self, seed: int) -> np.ndarray:
         self.env.seed(int(seed))  # MetaWorld's reset ignores its seed argument
         obs, _ = self.env.reset()
-        if self._probed:
-            self._check_moved()
+        if self._moved is not None:  # (not while probing)
+            for kind, mask in self._moved.items():
+                stray = np.flatnonzero(self._differs(kind) & ~mask)
+                if len(stray):
+                    raise ValueError(f"{self.task}: {kind} ids {stray.tolist()} moved at this reset but not when probed")
         return np.asarray(obs, np.float64)
-
-    def _check_moved(self) -> None:
-        for kind, names in (("body", self.moved_bodies), ("site", self.moved_sites)):
-            moved = self._differs(kind)
-            moved[[getattr(self._pristine, kind)(n).id for n in names]] = False
-            stray = np.flatnonzero(moved)
-            if len(stray):
-                raise ValueError(f"{self.task}: {kind} ids {stray.tolist()} moved at this reset but not when probed")
 
     def sim_state(self) -> dict[str, np.ndarray]:
         """The current state as the render backends' SimStates fields (one state, no batch axis)."""
         model, data = self.env.model, self.env.data
         return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "mocap_pos": data.mocap_pos.copy(),
-                "mocap_quat": data.mocap_quat.copy(),
-                "body_pos": np.array([model.body(n).pos for n in self.moved_bodies]).reshape(-1, 3),
-                "site_pos": np.array([model.site(n).pos for n in self.moved_sites]).reshape(-1, 3)}
+                "mocap_quat": data.mocap_quat.copy(), "body_pos": model.body_pos[self._moved["body"]],
+                "site_pos": model.site_pos[self._moved["site"]]}
 
     def render_setup(self) -> dict[str, Any]:
         """What a render backend needs to draw `sim_state()`s like `render()`: model, camera, moved names, shadows."""

@@ -90,14 +90,13 @@ def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = N
         return task_rollouts(task, size, cfg)
     key = zlib.crc32(json.dumps([task, size, dataclasses.asdict(cfg)], sort_keys=True).encode())
     path = Path(cache) / f"{task}_{size}px_{key:08x}.npz"
-    fields = STORED_FIELDS
     if path.is_file():
         with np.load(path) as data:
-            return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in fields}) for i in range(cfg.episodes)]
+            return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in STORED_FIELDS}) for i in range(cfg.episodes)]
                     for kind in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)}
     episodes = task_rollouts(task, size, cfg)
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in episodes.items() for i, e in enumerate(eps) for f in fields}
+    arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in episodes.items() for i, e in enumerate(eps) for f in STORED_FIELDS}
     np.savez(path.with_suffix(".tmp.npz"), **arrays)
     path.with_suffix(".tmp.npz").rename(path)  # never leave a half-written cache file
     return episodes

@@ -7,8 +7,8 @@
 #     --platform manylinux_2_17_x86_64 --platform manylinux_2_28_x86_64 -d wheels \
 #     mujoco==3.6.0 mujoco-mjx==3.6.0 metaworld==3.1.1 gymnasium farama-notifications trimesh glfw PyOpenGL
 #   (PyOpenGL: the device image lacks it, and without it `mujoco.Renderer` is silently absent: session 3)
-#   pip download ... --platform manylinux_2_28_x86_64 -d /tmp/warpdl warp-lang==1.11.1, then
-#   split -b 46M -d the wheel into wheels_warp/p0/warp_part_00, p1/warp_part_01, p2/warp_part_02
+#   pip download ... --platform manylinux_2_28_x86_64 -d /tmp/warpdl warp-lang==1.11.1, then make
+#   wheels_warp/a and wheels_warp/b as below
 #   .gl/: the device README's apt-get download of libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2
 for f in .gl/*.deb; do [ -f "$f" ] && dpkg -x "$f" /; done
 ldconfig 2>/dev/null || true
@@ -21,7 +21,9 @@ export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
 # in /tmp/warp_parts while the machine stays warm; once both are there, unpack into /tmp/warp_site.  warp-clang.so
 # (warp's CPU-kernel compiler, 66 MB) is left out: on the GPU machine warp compiles for CUDA only.
 #   make them here: unzip the wheel; xz -9 warp/bin/warp.so; tar cf - warp warp_lang-*.dist-info (both .so removed)
-#   | xz > rest.tar.xz; split warp.so.xz at 6 MiB (`head -c` / `tail -c`)
+#   | xz > rest.tar.xz; split warp.so.xz at 4.5 MiB (`head -c 4718592` /
+#   `tail -c +4718593`): each call then carries < 64 MiB (1: wheels 55.7 MB, .gl, rest 3.6 MB, part 00 and the
+#   tree; 2: part 01, 63.8 MB, and the tree)
 mkdir -p /tmp/warp_parts
 for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
 if [ -f /tmp/warp_parts/warp_so_xz_01 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ]; then

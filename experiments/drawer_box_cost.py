@@ -1,4 +1,4 @@
-"""MJX step cost of the drawer scene with and without its two box colliders (front panel 44, top plate 41).
+"""MJX step cost of the drawer scene's two box colliders (front panel 44, top plate 41): pads only, all fingers, none.
 
     python experiments/drawer_box_cost.py [BATCH]   # one JSON row per variant: colliding geoms, contacts, steps/s
 
@@ -18,10 +18,16 @@ from robocot_jax.utils.jax_setup import import_mjx_quietly
 
 
 def variants() -> dict[str, SceneConfig]:
+    """The committed scene (boxes hit the finger pads only), the same boxes hit by all four finger boxes
+    (the scene of sessions 5-7), and no boxes at all (the scene of session 1)."""
     current = SceneConfig.load("drawer")
-    no_boxes = {role: tuple(s for s in sel if "index" not in s) for role, sel in current.colliders.items()
-                if role != "barrier"}
-    return {"current": current, "no_boxes": dataclasses.replace(current, colliders=no_boxes)}
+    all_fingers: dict[str, tuple] = {}
+    for role, sel in current.colliders.items():
+        target = {"object_pads": "object", "barrier_pads": "barrier"}.get(role, role)
+        all_fingers[target] = all_fingers.get(target, ()) + sel
+    no_boxes = {role: sel for role, sel in current.colliders.items() if not role.endswith("_pads")}
+    return {"current": current, "all_fingers": dataclasses.replace(current, colliders=all_fingers),
+            "no_boxes": dataclasses.replace(current, colliders=no_boxes)}
 
 
 def main(batch: int) -> None:

@@ -30,7 +30,7 @@ from robocot_jax.utils.jax_setup import cache_dir
 
 SCENES_DIR = Path(__file__).resolve().parents[2] / "assets" / "scenes"
 GRIPPER_FILE = "sawyer_gripper.json"
-COMPILER_VERSION = 1  # bump when the compile steps change, to invalidate disk caches
+COMPILER_VERSION = 2  # bump when the compile steps change, to invalidate disk caches
 
 # Collision bits by role: geoms a, b collide iff (a.contype & b.conaffinity) or (b.contype & a.conaffinity).
 ROLE_BITS = {
@@ -39,6 +39,11 @@ ROLE_BITS = {
     "obstacle": (0, 3),  # static; blocks gripper and objects (table top, walls the hand can reach)
     "support": (0, 2),  # static; blocks objects only
     "barrier": (0, 1),  # static; blocks the gripper only (e.g. a drawer's case, whose drawer its joint range stops)
+    # Finger pads carry one more bit (4) so a box can collide with the pads only: MJX's box-box pairs are its
+    # costliest, and a pad-only box saves the claw pairs (the claws sit behind the pads on a flat face).
+    "gripper_pad": (5, 0),  # a finger pad: hits all the gripper hits, and the *_pads geoms
+    "object_pads": (2, 4),  # an object part only the pads touch; rests on supports
+    "barrier_pads": (0, 4),  # a static part that blocks the pads only
 }
 CYLINDER_AS = ("box", "capsule")
 _GEOM_TYPES = {
@@ -71,7 +76,7 @@ class SceneConfig:
         text = path.read_text()
         raw = json.loads(text)
         gripper_text = (SCENES_DIR / GRIPPER_FILE).read_text()
-        colliders = {"gripper": tuple(json.loads(gripper_text)["gripper"])}
+        colliders = {role: tuple(sels) for role, sels in json.loads(gripper_text).items() if role != "comment"}
         for role, selectors in raw.get("colliders", {}).items():
             if role not in ROLE_BITS:
                 raise ValueError(f"scene {name!r}: collider role {role!r} unknown; allowed {sorted(ROLE_BITS)}")

@@ -62,7 +62,7 @@ def test_bad_scene_inputs_raise_clear_errors():
                                                     colliders={"object": ({"type": "box"},)}))
 
 
-def test_index_selector_barrier_role_and_inflated_boxes(drawer_models):
+def test_index_selector_pad_only_roles_and_inflated_boxes(drawer_models):
     phys, vis = drawer_models
     boxes = [g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and phys.geom_gap[g] > 0]
     by_body = {phys.body(phys.geom_bodyid[g]).name: g for g in boxes}
@@ -72,11 +72,15 @@ def test_index_selector_barrier_role_and_inflated_boxes(drawer_models):
         np.testing.assert_allclose(phys.geom_size[g], vis.geom_size[index] + 0.001)
         assert phys.geom_gap[g] == pytest.approx(0.001)
     case, panel = by_body["drawercase_link"], by_body["drawer_link"]
-    assert (phys.geom_contype[case], phys.geom_conaffinity[case]) == scene.ROLE_BITS["barrier"]
-    gripper_type, _ = scene.ROLE_BITS["gripper"]
-    object_type, _ = scene.ROLE_BITS["object"]
-    assert gripper_type & phys.geom_conaffinity[case] and not object_type & phys.geom_conaffinity[case]
-    assert phys.geom_contype[panel] == object_type
+    assert (phys.geom_contype[case], phys.geom_conaffinity[case]) == scene.ROLE_BITS["barrier_pads"]
+    assert (phys.geom_contype[panel], phys.geom_conaffinity[panel]) == scene.ROLE_BITS["object_pads"]
+    pad, claw = phys.geom("rightpad_geom").id, phys.geom("rightclaw_it").id
+    for box in (case, panel):  # the boxes hit the finger pads only (box-box pairs are MJX's costliest)
+        assert phys.geom_contype[pad] & phys.geom_conaffinity[box]
+        assert not phys.geom_contype[claw] & phys.geom_conaffinity[box]
+    assert not scene.ROLE_BITS["object"][0] & phys.geom_conaffinity[case]  # the drawer passes the case
+    handle = next(g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE)
+    assert phys.geom_contype[claw] & phys.geom_conaffinity[handle]  # the claws still hook the handle
 
 
 def test_bad_inflate_and_solver_keys_raise():

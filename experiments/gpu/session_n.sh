@@ -2,8 +2,8 @@
 # Session 7, GPU call 1 (<= 585 s): what session 6's session_k.sh left unmeasured.
 # (1) issue 8: the sweep at 1, 32 and 128 vmapped seeds: warm-up processes fill the persistent compilation cache
 #     (their rows, measured concurrently, are kept apart in $OUT/warm/), then one clean `bench sweep` process;
-# (2) issue 2: raw mjx.step of the drawer scene with and without its two box colliders at 4,096 envs
-#     (experiments/drawer_box_cost.py), once the warm-ups are done so no other process shares the GPU;
+# (2) issue 2: raw mjx.step of the drawer scene at 4,096 envs, its two boxes hitting the pads only / all fingers /
+#     absent (experiments/drawer_box_cost.py), once the warm-ups are done so no other process shares the GPU;
 # (3) issue 4: pixels rows at 8 and 32 seeds with what is left of the call.
 # Carries wheels, .gl and wheels_warp/a (issue 10's warp, part 1 of 2).
 # Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_n.sh
@@ -21,7 +21,7 @@ for n in $SEEDS; do
 done
 wait
 for n in $SEEDS; do tail -n 2 /tmp/warm_$n.err >> "$OUT/log.txt"; done
-part box_cost "${BOX_LIMIT:-120}" python3 experiments/drawer_box_cost.py 4096
+part box_cost "${BOX_LIMIT:-150}" python3 experiments/drawer_box_cost.py 4096
 part sweep "${SWEEP_LIMIT:-150}" python3 -m robocot_jax.bench sweep --seeds $SEEDS --iters 2 --json
 left=$(( ${CALL_S:-585} - SECONDS )); [ "$left" -lt 60 ] && left=60
 part train_pixels "$left" python3 -m robocot_jax.bench train --obs pixels --seeds "${PIXEL_SEEDS:-8,32}" --iters 2 --json

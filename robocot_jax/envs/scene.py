@@ -40,7 +40,7 @@ ROLE_BITS = {
     "support": (0, 2),  # static; blocks objects only
     "barrier": (0, 1),  # static; blocks the gripper only (e.g. a drawer's case, whose drawer its joint range stops)
     # Finger pads carry one more bit (4) so a box can collide with the pads only: MJX's box-box pairs are its
-    # costliest, and a pad-only box saves the claw pairs (the claws sit behind the pads on a flat face).
+    # costliest, and a pad-only box saves the claw pairs (drawer parity unchanged: experiments/results/env_parity).
     "gripper_pad": (5, 0),  # a finger pad: hits all the gripper hits, and the *_pads geoms
     "object_pads": (2, 4),  # an object part only the pads touch; rests on supports
     "barrier_pads": (0, 4),  # a static part that blocks the pads only

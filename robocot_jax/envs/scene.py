@@ -76,11 +76,14 @@ class SceneConfig:
         text = path.read_text()
         raw = json.loads(text)
         gripper_text = (SCENES_DIR / GRIPPER_FILE).read_text()
-        colliders = {role: tuple(sels) for role, sels in json.loads(gripper_text).items() if role != "comment"}
-        for role, selectors in raw.get("colliders", {}).items():
-            if role not in ROLE_BITS:
-                raise ValueError(f"scene {name!r}: collider role {role!r} unknown; allowed {sorted(ROLE_BITS)}")
-            colliders[role] = colliders.get(role, ()) + tuple(selectors)
+        gripper = {role: sels for role, sels in json.loads(gripper_text).items() if role != "comment"}
+        colliders: dict[str, tuple] = {}
+        for source, roles in ((GRIPPER_FILE, gripper), (f"{name}.json", raw.get("colliders", {}))):
+            for role, selectors in roles.items():
+                if role not in ROLE_BITS:
+                    raise ValueError(f"scene {name!r} ({source}): collider role {role!r} unknown; "
+                                     f"allowed {sorted(ROLE_BITS)}")
+                colliders[role] = colliders.get(role, ()) + tuple(selectors)
         solver = raw.get("solver", {})
         if set(solver) - {"iterations", "ls_iterations"}:
             raise ValueError(f"scene {name!r}: unknown solver keys {sorted(solver)}; allowed iterations, ls_iterations")

@@ -1,5 +1,7 @@
 """Scene compiler: inertias kept, only chosen primitives collide, cylinders converted, caches, hand reset."""
 
+import json
+
 import mujoco
 import numpy as np
 import pytest
@@ -81,6 +83,19 @@ def test_index_selector_pad_only_roles_and_inflated_boxes(drawer_models):
     assert not scene.ROLE_BITS["object"][0] & phys.geom_conaffinity[case]  # the drawer passes the case
     handle = next(g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE)
     assert phys.geom_contype[claw] & phys.geom_conaffinity[handle]  # the claws still hook the handle
+
+
+def test_unknown_collider_role_names_its_file(tmp_path, monkeypatch):
+    monkeypatch.setattr(scene, "SCENES_DIR", tmp_path)
+    (tmp_path / scene.GRIPPER_FILE).write_text(json.dumps({"gripper": [{"name": "leftpad_geom"}]}))
+    (tmp_path / "t.json").write_text(json.dumps({"xml": "sawyer_xyz/sawyer_drawer.xml",
+                                                 "colliders": {"objct": [{"index": 44}]}}))
+    with pytest.raises(ValueError, match=r"\(t.json\): collider role 'objct' unknown; allowed \["):
+        scene.SceneConfig.load("t")
+    (tmp_path / scene.GRIPPER_FILE).write_text(json.dumps({"pads": [{"name": "leftpad_geom"}]}))
+    (tmp_path / "t.json").write_text(json.dumps({"xml": "sawyer_xyz/sawyer_drawer.xml"}))
+    with pytest.raises(ValueError, match=rf"\({scene.GRIPPER_FILE}\): collider role 'pads' unknown"):
+        scene.SceneConfig.load("t")
 
 
 def test_bad_inflate_and_solver_keys_raise():

@@ -23,7 +23,7 @@ def variants() -> dict[str, SceneConfig]:
     current = SceneConfig.load("drawer")
     all_fingers: dict[str, tuple] = {}
     for role, sel in current.colliders.items():
-        target = {"object_pads": "object", "barrier_pads": "barrier"}.get(role, role)
+        target = role.removesuffix("_pads")  # object_pads -> object, barrier_pads -> barrier
         all_fingers[target] = all_fingers.get(target, ()) + sel
     no_boxes = {role: sel for role, sel in current.colliders.items() if not role.endswith("_pads")}
     return {"current": current, "all_fingers": dataclasses.replace(current, colliders=all_fingers),

@@ -7,8 +7,10 @@ random pad-and-crop (DrQ-style, the same shift for every frame of a clip); the c
 wordings, paraphrased with synonym swaps, and with probability `unk_noun` the family's nouns replaced by an
 out-of-vocabulary word, so the text tower learns to read an unseen object's name as "some object" (what
 a held-out task's prompts look like to it).  Batches may be grouped by task (`sample(group=G)`), making
-same-scene windows each other's negatives.  Caption ids (canonical caption) mark which pairs are the same
-text, so InfoNCE can treat them as positives of each other.
+same-scene windows each other's negatives, and may carry extra texts (`failure_negatives=N`): N failure-kind
+captions (regress / away / hover / idle) of each group's task, the texts eq. 3 contrasts a reward's sub-goal
+prompts with, so every clip of a batch is pushed away from its scene's failure wordings.  Caption ids
+(canonical caption) mark which pairs are the same text, so InfoNCE can treat them as positives of each other.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from robocot_jax.encoders.corpus_captions import paraphrase, synonym_groups, vocabulary
+from robocot_jax.encoders.corpus_captions import failure_kinds, paraphrase, synonym_groups, vocabulary
 from robocot_jax.encoders.word_tokenizer import split_words
 from robocot_jax.rewards.windows import resample_indices
 
@@ -58,11 +60,14 @@ class CorpusBatches:
         root = Path(corpus)
         self.frames = {f: np.load(root / f)["frames"] for f in sorted({r["file"] for r in self.rows})}
         canon = sorted({r["caption"] for r in self.rows})
-        self.caption_ids = np.asarray([canon.index(r["caption"]) for r in self.rows], np.int32)
-        self.nouns = {}
-        for task in {r["task"] for r in self.rows}:
-            words = vocabulary(task).words
-            self.nouns[task] = sorted(set(split_words(words["object"] + " " + words["part"])) - {"the"})
+        self.text_ids = {c: i for i, c in enumerate(canon)}  # grows with failure captions no row has
+        self.caption_ids = np.asarray([self.text_ids[r["caption"]] for r in self.rows], np.int32)
+        self.nouns, self.failure_wordings = {}, {}
+        for task in sorted({r["task"] for r in self.rows}):
+            vocab = vocabulary(task)
+            self.nouns[task] = sorted(set(split_words(vocab.words["object"] + " " + vocab.words["part"])) - {"the"})
+            wordings = [vocab.captions(kind) for kind in failure_kinds()]
+            self.failure_wordings[task] = [w for w in wordings if w]
         self.by_task: dict[str, np.ndarray] = {}
         for i, row in enumerate(self.rows):
             self.by_task.setdefault(row["task"], []).append(i)
@@ -88,12 +93,27 @@ class CorpusBatches:
 
     def caption(self, i: int, rng: np.random.Generator) -> str:
         row = self.rows[i]
-        text = row["captions"][int(rng.integers(len(row["captions"])))]
+        return self.augment(row["captions"][int(rng.integers(len(row["captions"])))], row["task"], rng)
+
+    def augment(self, text: str, task: str, rng: np.random.Generator) -> str:
+        """`text` with synonym swaps (probability `paraphrase_prob`) and its task's nouns hidden (`unk_noun`)."""
         if rng.random() < self.paraphrase_prob:
             text = paraphrase(text, rng, self.groups)
         if rng.random() < self.unk_noun:
-            text = " ".join(UNKNOWN_WORD if w in self.nouns[row["task"]] else w for w in text.split())
+            text = " ".join(UNKNOWN_WORD if w in self.nouns[task] else w for w in text.split())
         return text
+
+    def failure_texts(self, task: str, count: int, rng: np.random.Generator) -> tuple[list[str], list[int]]:
+        """`count` captions of distinct failure kinds of `task` (a random wording each, augmented) and their ids."""
+        kinds = self.failure_wordings[task]
+        if not 0 <= count <= len(kinds):
+            raise ValueError(f"failure_negatives must be in [0, {len(kinds)}] (the failure kinds of {task}); got {count}")
+        texts, ids = [], []
+        for k in rng.choice(len(kinds), size=count, replace=False):
+            wordings = kinds[int(k)]
+            texts.append(self.augment(wordings[int(rng.integers(len(wordings)))], task, rng))
+            ids.append(self.text_ids.setdefault(wordings[0], len(self.text_ids)))
+        return texts, ids
 
     def picks(self, rng: np.random.Generator, batch: int, group: int = 1) -> np.ndarray:
         """Row indices of one batch.  `group` = 1: uniform with replacement.  `group` = G > 1: batch / G tasks
@@ -107,7 +127,15 @@ class CorpusBatches:
         chosen = rng.choice(len(tasks), size=batch // group, replace=batch // group > len(tasks))
         return np.concatenate([rng.choice(self.by_task[tasks[t]], size=group) for t in chosen])
 
-    def sample(self, rng: np.random.Generator, batch: int, group: int = 1) -> tuple[np.ndarray, list[str], np.ndarray]:
-        """(clips, captions, caption ids) for the rows `picks(rng, batch, group)`."""
+    def sample(self, rng: np.random.Generator, batch: int, group: int = 1,
+               failure_negatives: int = 0) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """(clips, captions, caption ids) for the rows `picks(rng, batch, group)`; with `failure_negatives` = N, the
+        captions and ids go on past the `batch` clips' with N failure texts per group (`failure_texts`)."""
         picks = self.picks(rng, batch, group)
-        return self.clips(picks, rng), [self.caption(int(i), rng) for i in picks], self.caption_ids[picks]
+        captions, ids = [self.caption(int(i), rng) for i in picks], list(self.caption_ids[picks])
+        if failure_negatives:
+            for first in picks[::group]:
+                texts, text_ids = self.failure_texts(self.rows[int(first)]["task"], failure_negatives, rng)
+                captions += texts
+                ids += text_ids
+        return self.clips(picks, rng), captions, np.asarray(ids, np.int32)

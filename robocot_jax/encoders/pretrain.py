@@ -51,6 +51,7 @@ class PretrainConfig:
     shift: int = 4  # random pad-and-crop of clips, pixels
     val_fraction: float = 0.1  # episodes held out for the retrieval metric
     checkpoint_every: int = 500
+    failure_negatives: int = 0  # failure-kind captions of each group's task added as extra negative texts (0-4)
     time_limit: float = 0.0  # seconds of training in this run (0: none); stops early, checkpoints, saves; rerun resumes
 
     def __post_init__(self) -> None:
@@ -63,17 +64,23 @@ class PretrainConfig:
             raise ValueError(f"PretrainConfig.batch must be >= 2 for a contrastive loss; got {self.batch}")
         if self.group < 1 or self.batch % self.group:
             raise ValueError(f"PretrainConfig.group must be >= 1 and divide batch={self.batch}; got {self.group}")
+        if not 0 <= self.failure_negatives <= 4:
+            raise ValueError(f"PretrainConfig.failure_negatives must be in [0, 4] (the failure kinds); "
+                             f"got {self.failure_negatives}")
 
 
 def clip_loss(video: jnp.ndarray, text: jnp.ndarray, ids: jnp.ndarray, logit_scale: jnp.ndarray) -> jnp.ndarray:
-    """Symmetric InfoNCE over `[B, D]` embeddings; pairs with equal caption `ids` are all positives."""
+    """Symmetric InfoNCE of `[B, D]` clip and `[B + E, D]` text embeddings; `ids` (`[B + E]`) are the texts' caption
+    ids, the first B also the clips'.  Pairs with equal ids are all positives.  The E extra texts (failure
+    captions) are further candidates in each clip's softmax; a text is a t2v row only if some clip matches it."""
     scale = jnp.exp(jnp.clip(logit_scale, 0.0, jnp.log(100.0)))
     logits = scale * l2_normalize(video) @ l2_normalize(text).T
-    same = (ids[:, None] == ids[None, :]).astype(jnp.float32)
-    targets = same / same.sum(axis=1, keepdims=True)
-    v2t = optax.softmax_cross_entropy(logits, targets)
-    t2v = optax.softmax_cross_entropy(logits.T, targets)
-    return 0.5 * (v2t.mean() + t2v.mean())
+    same = (ids[: video.shape[0], None] == ids[None, :]).astype(jnp.float32)
+    v2t = optax.softmax_cross_entropy(logits, same / same.sum(axis=1, keepdims=True))
+    matched = same.sum(axis=0)
+    t2v = optax.softmax_cross_entropy(logits.T, same.T / jnp.maximum(matched, 1.0)[:, None])
+    t2v = jnp.sum(jnp.where(matched > 0, t2v, 0.0)) / jnp.sum(matched > 0)
+    return 0.5 * (v2t.mean() + t2v)
 
 
 def make_optimizer(cfg: PretrainConfig) -> optax.GradientTransformation:
@@ -147,7 +154,7 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     bar = _bar(range(start, cfg.steps), cfg.steps, start, progress)
     for step in bar:
         rng = np.random.default_rng([cfg.seed, step])  # per-step stream: a resumed run draws the same batches
-        clips, captions, ids = batches.sample(rng, cfg.batch, cfg.group)
+        clips, captions, ids = batches.sample(rng, cfg.batch, cfg.group, cfg.failure_negatives)
         params, opt_state, loss = step_fn(params, opt_state, jnp.asarray(clips), jnp.asarray(encoder.tokenize(captions)),
                                           jnp.asarray(ids))
         losses.append(float(loss))
@@ -218,7 +225,8 @@ def write_card(folder: str | Path) -> Path:
                                              if info["split"] == "heldout" else ": all tasks."),
              f"- Tasks trained on: {', '.join(info['tasks'])}.", "",
              "## Training",
-             f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task), lr {c['lr']} (warmup {c['warmup']}, cosine), "
+             f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task, "
+             f"{c.get('failure_negatives', 0)} failure captions per task as extra negatives), lr {c['lr']} (warmup {c['warmup']}, cosine), "
              f"symmetric multi-positive InfoNCE; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
              f"device {info['device']}, {info['seconds_this_run']} s (last run).",
              f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
@@ -233,7 +241,8 @@ def write_card(folder: str | Path) -> Path:
               f"    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes {m.get('episodes', 'N')} "
               f"--frames {m.get('frames', 'W')} --window-stride {m.get('window_stride', 'S')} --workers K",
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
-              f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} --lr {c['lr']} "
+              f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
+              f"--failure-negatives {c.get('failure_negatives', 0)} --lr {c['lr']} "
               f"--warmup {c['warmup']} --encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10 --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]

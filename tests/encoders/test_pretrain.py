@@ -16,15 +16,18 @@ from robocot_jax.encoders.pretrain import PretrainConfig, clip_loss, pretrain
 
 
 def reference_loss(v, t, ids, scale):
-    """Numpy multi-positive symmetric InfoNCE, written out term by term."""
+    """Numpy multi-positive symmetric InfoNCE, written out term by term; texts past the clips are extra
+    candidates of the clip-to-text softmax, text-to-clip rows only where some clip shares their id."""
     v = v / np.linalg.norm(v, axis=1, keepdims=True)
     t = t / np.linalg.norm(t, axis=1, keepdims=True)
     logits = np.exp(scale) * v @ t.T
-    same = (ids[:, None] == ids[None, :]).astype(float)
+    same = (ids[: len(v), None] == ids[None, :]).astype(float)
     total = 0.0
-    for mat in (logits, logits.T):
+    for mat, pos in ((logits, same), (logits.T, same.T)):
+        rows = pos.sum(1) > 0
+        mat, pos = mat[rows], pos[rows]
         logp = mat - np.log(np.exp(mat).sum(axis=1, keepdims=True))
-        total += -(same / same.sum(1, keepdims=True) * logp).sum(1).mean()
+        total += -(pos / pos.sum(1, keepdims=True) * logp).sum(1).mean()
     return total / 2
 
 
@@ -38,6 +41,19 @@ def test_clip_loss_matches_reference_and_prefers_aligned_pairs():
     assert aligned < float(clip_loss(jnp.asarray(v), jnp.asarray(t), jnp.arange(6), jnp.asarray(3.0)))
 
 
+def test_clip_loss_with_extra_failure_texts():
+    rng = np.random.default_rng(1)
+    v, t = rng.normal(size=(4, 5)), rng.normal(size=(7, 5))
+    ids = np.array([0, 1, 1, 2, 5, 6, 2])  # extras: two unmatched texts (negatives only), one matching clip 3
+    got = float(clip_loss(jnp.asarray(v), jnp.asarray(t), jnp.asarray(ids), jnp.asarray(1.5)))
+    np.testing.assert_allclose(got, reference_loss(v, t, ids, 1.5), rtol=1e-5)
+    base = float(clip_loss(jnp.asarray(v), jnp.asarray(t[:4]), jnp.asarray(ids[:4]), jnp.asarray(1.5)))
+    np.testing.assert_allclose(base, reference_loss(v, t[:4], ids[:4], 1.5), rtol=1e-5)
+    hard = np.concatenate([t[:4], v[:2]])  # extra texts equal to clips 0 and 1 but with other ids: worse loss
+    worse = float(clip_loss(jnp.asarray(v), jnp.asarray(hard), jnp.asarray(np.array([0, 1, 1, 2, 5, 6])), jnp.asarray(3.0)))
+    assert worse > float(clip_loss(jnp.asarray(v), jnp.asarray(t[:4]), jnp.asarray(ids[:4]), jnp.asarray(3.0)))
+
+
 def test_pretrain_config_rejects_bad_values():
     with pytest.raises(ValueError, match="batch must be >= 2"):
         PretrainConfig(batch=1)
@@ -45,6 +61,8 @@ def test_pretrain_config_rejects_bad_values():
         PretrainConfig(time_limit=-1.0)
     with pytest.raises(ValueError, match="group must be >= 1 and divide batch=64"):
         PretrainConfig(batch=64, group=6)
+    with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 4\\]"):
+        PretrainConfig(failure_negatives=5)
 
 
 def test_grouped_batches_draw_whole_groups_from_one_task(tmp_path_factory):
@@ -58,6 +76,28 @@ def test_grouped_batches_draw_whole_groups_from_one_task(tmp_path_factory):
     assert clips.shape[0] == len(captions) == 8 and list(ids) == list(batches.caption_ids[picks])
     with pytest.raises(ValueError, match="divide batch=8"):
         batches.sample(np.random.default_rng(1), 8, group=3)
+
+
+def test_failure_negatives_add_each_groups_failure_captions(tmp_path_factory):
+    from robocot_jax.encoders.corpus_captions import failure_kinds, vocabulary
+
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    rows = load_index(folder)
+    batches = CorpusBatches(folder, rows, num_frames=4, paraphrase_prob=0.0, unk_noun=0.0)
+    picks = batches.picks(np.random.default_rng(2), 8, group=4)
+    clips, captions, ids = batches.sample(np.random.default_rng(2), 8, group=4, failure_negatives=3)
+    assert clips.shape[0] == 8 and len(captions) == len(ids) == 8 + 2 * 3
+    assert list(ids[:8]) == list(batches.caption_ids[picks])
+    for g in range(2):
+        vocab = vocabulary(rows[int(picks[g * 4])]["task"])
+        wordings = [vocab.captions(kind) for kind in failure_kinds()]
+        extra_ids = [int(i) for i in ids[8 + 3 * g: 8 + 3 * (g + 1)]]
+        for text, i in zip(captions[8 + 3 * g: 8 + 3 * (g + 1)], extra_ids):
+            # a wording of some failure kind, whose id is that kind's canonical caption's (the rows' id where a row has it)
+            assert i in {batches.text_ids[w[0]] for w in wordings if text in w}
+        assert len(set(extra_ids)) == 3  # distinct failure kinds
+    with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 4\\]"):
+        batches.sample(np.random.default_rng(2), 8, group=4, failure_negatives=5)
 
 
 def test_batches_resample_like_rewards_and_hide_nouns(tmp_path_factory):

@@ -231,6 +231,8 @@ def write_card(folder: str | Path) -> Path:
              f"device {info['device']}, {info['seconds_this_run']} s (last run).",
              f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
              "## Metrics", f"- Validation (held-out episodes of training tasks): {info['metrics']}."]
+    if info.get("selection"):  # how this model was picked among candidates (added by hand when shipping)
+        lines += ["", "## Selection", f"- {info['selection']}"]
     report = folder / "reward_quality.json"
     if report.is_file():
         rq = json.loads(report.read_text())
@@ -242,7 +244,7 @@ def write_card(folder: str | Path) -> Path:
               f"--frames {m.get('frames', 'W')} --window-stride {m.get('window_stride', 'S')} --workers K",
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
-              f"--failure-negatives {c.get('failure_negatives', 0)} --lr {c['lr']} "
+              f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
               f"--warmup {c['warmup']} --encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10 --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]

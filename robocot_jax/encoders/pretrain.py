@@ -30,6 +30,7 @@ import optax
 from robocot_jax.encoders import small
 from robocot_jax.encoders.corpus import load_index, split_rows
 from robocot_jax.encoders.corpus_batches import CorpusBatches, split_validation, training_texts
+from robocot_jax.encoders.corpus_captions import failure_kinds
 from robocot_jax.encoders.word_tokenizer import build_vocab
 from robocot_jax.rewards.formulas import l2_normalize
 
@@ -51,7 +52,7 @@ class PretrainConfig:
     shift: int = 4  # random pad-and-crop of clips, pixels
     val_fraction: float = 0.1  # episodes held out for the retrieval metric
     checkpoint_every: int = 500
-    failure_negatives: int = 0  # failure-kind captions of each group's task added as extra negative texts (0-4)
+    failure_negatives: int = 0  # failure-kind captions of each group's task added as extra negative texts (0..#kinds)
     time_limit: float = 0.0  # seconds of training in this run (0: none); stops early, checkpoints, saves; rerun resumes
 
     def __post_init__(self) -> None:
@@ -64,9 +65,10 @@ class PretrainConfig:
             raise ValueError(f"PretrainConfig.batch must be >= 2 for a contrastive loss; got {self.batch}")
         if self.group < 1 or self.batch % self.group:
             raise ValueError(f"PretrainConfig.group must be >= 1 and divide batch={self.batch}; got {self.group}")
-        if not 0 <= self.failure_negatives <= 4:
-            raise ValueError(f"PretrainConfig.failure_negatives must be in [0, 4] (the failure kinds); "
-                             f"got {self.failure_negatives}")
+        kinds = failure_kinds()
+        if not 0 <= self.failure_negatives <= len(kinds):
+            raise ValueError(f"PretrainConfig.failure_negatives must be in [0, {len(kinds)}] (the failure kinds "
+                             f"{', '.join(kinds)}); got {self.failure_negatives}")
 
 
 def clip_loss(video: jnp.ndarray, text: jnp.ndarray, ids: jnp.ndarray, logit_scale: jnp.ndarray) -> jnp.ndarray:

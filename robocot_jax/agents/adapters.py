@@ -107,14 +107,10 @@ def prompt_task(task: str) -> str:
 def load_reward_encoder(name: str, prompts) -> tuple[Any, Any, str]:
     """(encoder, params, description): shipped weights when the module's DEFAULT_DIR exists, else random
     init (the small `default` encoder then gets the task prompts' words as its vocabulary)."""
-    import importlib
+    from robocot_jax.encoders import get_encoder, load_encoder, shipped_weights
 
-    from robocot_jax.encoders import ENCODERS, get_encoder, load_encoder
-
-    if name not in ENCODERS:
-        raise ValueError(f"unknown encoder {name!r}; registered: {sorted(ENCODERS)}")
-    folder = getattr(importlib.import_module(ENCODERS[name]), "DEFAULT_DIR", None)
-    if folder is not None and folder.exists():
+    folder = shipped_weights(name)  # an unknown name raises, listing the registered encoders
+    if folder is not None:
         encoder, params = load_encoder(name, str(folder))
         return encoder, params, f"encoder {name!r} with weights from {folder}"
     kwargs = {}

@@ -2,7 +2,8 @@
 
 `ENCODERS` maps a name to the module that implements it.  Each module defines
 - `make_encoder(**kw) -> Encoder` (architecture + tokenizer; random params come from `encoder.init(key)`),
-- `load_encoder(checkpoint_dir, **kw) -> (Encoder, params)` (pretrained weights from a folder).
+- `load_encoder(checkpoint_dir, **kw) -> (Encoder, params)` (pretrained weights from a folder),
+- optionally `DEFAULT_DIR`, where its weights ship in assets/ (`shipped_weights(name)`).
 Modules are imported lazily, so a missing optional encoder fails only when asked for.
 Register a new encoder with one line below.
 """
@@ -10,6 +11,7 @@ Register a new encoder with one line below.
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Any
 
 from robocot_jax.encoders.base import Encoder, check_frames
@@ -37,4 +39,10 @@ def load_encoder(name: str, checkpoint_dir: str, **kw: Any) -> tuple[Encoder, An
     return _module(name).load_encoder(checkpoint_dir, **kw)
 
 
-__all__ = ["ENCODERS", "Encoder", "check_frames", "get_encoder", "load_encoder"]
+def shipped_weights(name: str) -> Path | None:
+    """The folder of the named encoder's weights shipped in assets/ (its module's DEFAULT_DIR), or None if absent."""
+    folder = getattr(_module(name), "DEFAULT_DIR", None)
+    return folder if folder is not None and folder.exists() else None
+
+
+__all__ = ["ENCODERS", "Encoder", "check_frames", "get_encoder", "load_encoder", "shipped_weights"]

@@ -59,13 +59,15 @@ def _decompose(args) -> int:
 
 
 def _encoder_judge_cfg(args) -> dict:
-    """Encoder judge config: the registry's encoder with pretrained weights from --checkpoint."""
-    from robocot_jax.encoders import load_encoder
+    """Encoder judge config: the registry's encoder with pretrained weights from --checkpoint, by default the
+    weights shipped in assets/ (as `train` uses)."""
+    from robocot_jax.encoders import load_encoder, shipped_weights
 
-    if not args.checkpoint:
-        raise ValueError(f"--judge encoder needs --checkpoint DIR with the {args.encoder!r} encoder's weights; "
-                         "got none (a randomly initialised encoder would judge at chance)")
-    encoder, params = load_encoder(args.encoder, args.checkpoint)
+    checkpoint = args.checkpoint or shipped_weights(args.encoder)
+    if not checkpoint:
+        raise ValueError(f"--judge encoder needs --checkpoint DIR with the {args.encoder!r} encoder's weights (none "
+                         "ship in assets/); got none (a randomly initialised encoder would judge at chance)")
+    encoder, params = load_encoder(args.encoder, str(checkpoint))
     return {"encoder": encoder, "params": params, "threshold": args.threshold}
 
 

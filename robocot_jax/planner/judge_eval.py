@@ -54,8 +54,11 @@ def episode_plan(episodes: int, mix: Mapping[str, float] = DEFAULT_MIX) -> list[
     return plan
 
 
-def agreement(predicted: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
-    """Confusion counts and precision / recall / accuracy (None where undefined: no positives)."""
+def agreement(predicted: np.ndarray, truth: np.ndarray, confidence: np.ndarray | None = None) -> dict[str, Any]:
+    """Confusion counts, precision / recall / accuracy and, given the judge's `confidence`, its AUROC against
+    `truth` (threshold-free: P(a true success scores above a true failure)); None where undefined."""
+    from robocot_jax.encoders.evaluate import auroc
+
     predicted, truth = np.asarray(predicted, bool), np.asarray(truth, bool)
     tp = int(np.sum(predicted & truth))
     fp = int(np.sum(predicted & ~truth))
@@ -65,7 +68,9 @@ def agreement(predicted: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
     return {"n": n, "tp": tp, "fp": fp, "fn": fn, "tn": tn,
             "precision": tp / (tp + fp) if tp + fp else None,
             "recall": tp / (tp + fn) if tp + fn else None,
-            "accuracy": (tp + tn) / n if n else None}
+            "accuracy": (tp + tn) / n if n else None,
+            "auroc": (auroc(np.asarray(confidence)[truth], np.asarray(confidence)[~truth])
+                      if confidence is not None and truth.any() and (~truth).any() else None)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,11 +91,12 @@ class JudgeEvalReport:
             return "-" if x is None else f"{x:.3f}"
 
         head = f"{'episodes':<14}{'n':>4}{'gt+':>5}{'tp':>5}{'fp':>5}{'fn':>5}{'tn':>5}" \
-               f"{'precision':>11}{'recall':>8}{'accuracy':>10}"
+               f"{'precision':>11}{'recall':>8}{'accuracy':>10}{'auroc':>8}"
         rows = [f"judge-eval  task={self.task}  judge={self.judge}  (against the simulator's success flag)", head]
         for name, m in [*self.per_policy.items(), ("all", self.overall)]:
             rows.append(f"{name:<14}{m['n']:>4}{m['tp'] + m['fn']:>5}{m['tp']:>5}{m['fp']:>5}{m['fn']:>5}"
-                        f"{m['tn']:>5}{fmt(m['precision']):>11}{fmt(m['recall']):>8}{fmt(m['accuracy']):>10}")
+                        f"{m['tn']:>5}{fmt(m['precision']):>11}{fmt(m['recall']):>8}{fmt(m['accuracy']):>10}"
+                        f"{fmt(m.get('auroc')):>8}")
         late = sum(ep["ever_success"] and not ep["success"] for ep in self.episodes)
         if late:
             rows.append(f"gt is the flag at the final step; {late} episode(s) succeeded earlier but not at the end")
@@ -111,10 +117,11 @@ def evaluate_judge(judge: Judge, source: RolloutSource, task: str, *, episodes: 
     verdict = judge(frames, task, sim_success=truth)
     judge_s = time.perf_counter() - start
     policies = np.array([ep.policy for ep in rolled])
-    per_policy = {p: agreement(verdict.success[policies == p], truth[policies == p])
+    confidence = np.asarray(verdict.confidence, np.float64)
+    per_policy = {p: agreement(verdict.success[policies == p], truth[policies == p], confidence[policies == p])
                   for p in mix if np.any(policies == p)}
     records = [{"policy": ep.policy, "seed": ep.seed, "steps": ep.steps, "success": ep.success,
                 "ever_success": ep.ever_success, "verdict": bool(v), "confidence": float(c)}
                for ep, v, c in zip(rolled, verdict.success, verdict.confidence)]
-    return JudgeEvalReport(task, judge.name, agreement(verdict.success, truth), per_policy, rollout_s, judge_s,
-                           records)
+    return JudgeEvalReport(task, judge.name, agreement(verdict.success, truth, confidence), per_policy, rollout_s,
+                           judge_s, records)

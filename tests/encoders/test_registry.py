@@ -33,3 +33,12 @@ def test_preprocess_crop_resize_normalise():
         preprocess_frames(jnp.asarray(frames), size=8, mean=(0,) * 3, std=(1,) * 3, method="area")
     with pytest.raises(ValueError, match="dtype must be 'fp32' or 'bf16'; got 'fp16'"):
         compute_dtype("fp16")
+
+
+def test_shipped_weights_name_the_assets_folder_or_none():
+    from robocot_jax.encoders import shipped_weights
+
+    assert (shipped_weights("default") / "params.safetensors").is_file()  # the shipped default encoder
+    assert shipped_weights("clip") is None  # no CLIP weights ship (none can be downloaded here)
+    with pytest.raises(ValueError, match=r"unknown encoder 'vip'; registered: \["):
+        shipped_weights("vip")

@@ -87,6 +87,10 @@ def test_plan_mix_and_metrics():
     m = agreement(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool))
     assert [m[k] for k in ("tp", "fp", "fn", "tn", "precision", "recall", "accuracy")] == [1, 1, 1, 1, 0.5, 0.5, 0.5]
     assert agreement(np.zeros(2, bool), np.zeros(2, bool))["precision"] is None
+    assert m["auroc"] is None  # no confidences given
+    truth = np.array([1, 0, 1, 0], bool)  # successes score 0.9, 0.2; failures 0.4, 0.1: 3 of 4 pairs ordered
+    assert agreement(np.ones(4, bool), truth, np.array([0.9, 0.4, 0.2, 0.1]))["auroc"] == 0.75
+    assert agreement(np.ones(2, bool), np.ones(2, bool), np.array([0.3, 0.6]))["auroc"] is None  # one class
 
 
 def test_gt_judge_agrees_with_itself(source, episodes):
@@ -139,12 +143,13 @@ def test_cli_judge_eval_builds_its_own_metaworld_env(capsys):
     assert "1.000" in capsys.readouterr().out
 
 
-def test_cli_encoder_judge_needs_weights_and_loads_them(source, episodes, tmp_path, capsys, monkeypatch):
+def test_cli_encoder_judge_loads_given_or_shipped_weights(source, episodes, tmp_path, capsys, monkeypatch):
     import robocot_jax.encoders as encoders
 
     monkeypatch.setattr(rollouts_module, "MetaWorldRollouts", lambda **kw: source)
     args = ["judge-eval", "--task", TASK, "--judge", "encoder", "--episodes", "4", "--mix", "expert=1,random=1"]
-    assert main(args) == 2
+    assert encoders.shipped_weights("clip") is None  # no CLIP weights ship: --checkpoint is required
+    assert main([*args, "--encoder", "clip"]) == 2
     assert "--judge encoder needs --checkpoint DIR" in capsys.readouterr().err
     loaded = []
 
@@ -156,3 +161,6 @@ def test_cli_encoder_judge_needs_weights_and_loads_them(source, episodes, tmp_pa
     monkeypatch.setattr(encoders, "load_encoder", fake_load)
     assert main([*args, "--encoder", "clip", "--checkpoint", str(tmp_path)]) == 0
     assert loaded == [("clip", str(tmp_path))] and "judge=encoder" in capsys.readouterr().out
+    assert main(args) == 0  # the default encoder: its weights shipped in assets/, as train loads them
+    assert loaded[-1] == ("default", str(encoders.shipped_weights("default")))
+    assert "auroc" in capsys.readouterr().out

@@ -86,8 +86,11 @@ def _judge_eval(args) -> int:
     from robocot_jax.planner.judges import make_judge
     from robocot_jax.planner.rollouts import MetaWorldRollouts
 
+    if args.final_window != 1 and args.judge != "encoder":
+        raise ValueError(f"--final-window {args.final_window}: only the encoder judge takes clips; the {args.judge} "
+                         "judge sees the final frame (leave --final-window at 1)")
     source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps,
-                               rotate_180=args.rotate_180)
+                               rotate_180=args.rotate_180, final_window=args.final_window)
     try:
         if args.judge == "encoder":
             enable_compilation_cache()
@@ -131,6 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--camera", default="corner2", help="MetaWorld camera for the final frame")
     ev.add_argument("--size", type=int, default=128, help="final frame height = width")
     ev.add_argument("--rotate-180", action="store_true", help="turn the (upside-down) corner-camera frames upright")
+    ev.add_argument("--final-window", type=int, default=1,
+                    help="judge the frames of the last N steps (the encoder judge resamples them to its clip length, "
+                         "as the reward does its windows); 1 = the final frame only, as the paper's judge sees")
     ev.add_argument("--max-steps", type=int, help="episode length (default: the env's 500)")
     ev.add_argument("--reference", action="store_true",
                     help="vlm judge: show a successful expert frame first, as the paper's prompt does")

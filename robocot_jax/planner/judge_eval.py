@@ -104,6 +104,18 @@ class JudgeEvalReport:
         return "\n".join(rows)
 
 
+def judged_frames(rolled: list[Episode]) -> np.ndarray:
+    """What the judge sees: uint8 [N, H, W, 3] final frames, or [N, T, H, W, 3] end clips when the source kept
+    them (a clip cut short by an early end is padded at its start with its first frame)."""
+    if any(ep.final_clip is None for ep in rolled):
+        return np.stack([ep.final_frame for ep in rolled])
+    length = max(len(ep.final_clip) for ep in rolled)
+    def padded(clip):
+        return np.concatenate([np.repeat(clip[:1], length - len(clip), axis=0), clip])
+
+    return np.stack([padded(ep.final_clip) for ep in rolled])
+
+
 def evaluate_judge(judge: Judge, source: RolloutSource, task: str, *, episodes: int,
                    mix: Mapping[str, float] = DEFAULT_MIX, seed: int = 0) -> JudgeEvalReport:
     """Roll out `episodes` episodes (seeds seed, seed+1, ...), judge their final frames, compare to gt."""
@@ -111,7 +123,7 @@ def evaluate_judge(judge: Judge, source: RolloutSource, task: str, *, episodes: 
     plan = episode_plan(episodes, mix)
     rolled: list[Episode] = [source.rollout(task, policy, seed + i) for i, policy in enumerate(plan)]
     rollout_s = time.perf_counter() - start
-    frames = np.stack([ep.final_frame for ep in rolled])
+    frames = judged_frames(rolled)
     truth = np.array([ep.success for ep in rolled], bool)
     start = time.perf_counter()
     verdict = judge(frames, task, sim_success=truth)

@@ -4,10 +4,11 @@ The interface (`Judge`):
     judge(final_frames, task, *, sim_success=None) -> JudgeResult(success bool[N], confidence float32[N])
     judge.judge_async(final_frames, task, *, sim_success=None) -> Future[JudgeResult]
 `final_frames` is uint8 [N, H, W, 3] (the last frame of each of N episodes; the encoder judge also takes
-[N, T, H, W, 3] clips). `confidence` is the judge's estimate of P(success) in [0, 1]. `sim_success`
-(bool[N]) carries the simulator's flags, which frames alone cannot give: the `gt` judge (the paper's GT
-ablation) needs it, the others ignore it unless they fall back to `gt`. `judge_async` lets the train loop
-hand the batch to host threads and collect the verdicts later without stalling the device loop.
+[N, T, H, W, 3] clips of each episode's end, resampled to its clip length). `confidence` is the judge's
+estimate of P(success) in [0, 1]. `sim_success` (bool[N]) carries the simulator's flags, which frames alone
+cannot give: the `gt` judge (the paper's GT ablation) needs it, the others ignore it unless they fall back to
+`gt`. `judge_async` lets the train loop hand the batch to host threads and collect the verdicts later without
+stalling the device loop.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from robocot_jax.encoders.base import Encoder, check_frames, nce_temperature
 from robocot_jax.planner.library import get_prompts
+from robocot_jax.rewards.windows import resample_indices
 
 
 class JudgeResult(NamedTuple):
@@ -141,8 +143,13 @@ class EncoderJudge(BaseJudge):
             return self._text[task]
 
     def _clips(self, frames: np.ndarray) -> np.ndarray:
+        """[N, H, W, 3] final frames repeated to the clip length; [N, T, H, W, 3] clips resampled to it as the
+        reward resamples its windows (T evenly spaced frames, the last one kept)."""
         if frames.ndim == 4:
             frames = np.repeat(frames[:, None], self.encoder.num_frames, axis=1)
+        elif frames.shape[1] != self.encoder.num_frames:
+            frames = frames[:, np.asarray(resample_indices(jnp.int32(0), jnp.int32(frames.shape[1]),
+                                                            self.encoder.num_frames))]
         check_frames(frames, num_frames=self.encoder.num_frames, min_size=self.encoder.min_size,
                      name=f"encoder judge ({self.encoder.name})")
         return frames

@@ -29,6 +29,7 @@ class Episode:
     success: bool  # the simulator's flag at the final step (the state the final frame shows)
     ever_success: bool  # success at any step
     steps: int
+    final_clip: np.ndarray | None = None  # uint8 [<=W, H, W, 3]: the last frames (final_window W > 1), else None
 
 
 class RolloutSource(Protocol):
@@ -51,7 +52,8 @@ def expert_policy(task: str):
 
 @dataclasses.dataclass
 class MetaWorldRollouts:
-    """Rollouts in `metaworld`'s gym env, rendering only the final frame (`camera`, `height` x `width`).
+    """Rollouts in `metaworld`'s gym env, rendering only the final frame (`camera`, `height` x `width`), or with
+    `final_window` = W > 1 the frames of the last W steps (`Episode.final_clip`, ending with the final frame).
 
     Frames are as MetaWorld returns them unless `rotate_180`."""
 
@@ -63,12 +65,15 @@ class MetaWorldRollouts:
     # MetaWorld's corner cameras are mounted upside down: through gymnasium's renderer their frames show the
     # table upside down. rotate_180 turns them upright (a rotation, not a mirror) for judges that care.
     rotate_180: bool = False
+    final_window: int = 1  # frames of the episode's end to keep: 1 = the final frame only
 
     def __post_init__(self):
         if self.height < 16 or self.width < 16:
             raise ValueError(f"render size must be >= 16; got {self.height}x{self.width}")
         if self.max_steps is not None and self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1 or None; got {self.max_steps!r}")
+        if self.final_window < 1:
+            raise ValueError(f"final_window must be >= 1 (1 = the final frame only); got {self.final_window!r}")
         self._envs: dict[str, object] = {}
 
     def _env(self, task: str):
@@ -99,15 +104,23 @@ class MetaWorldRollouts:
         with warnings.catch_warnings():
             # The drawer expert's gain of 50 is by design; MetaWorld warns about it on every call site.
             warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning)
-            success, ever = self._run(env, expert, policy, obs, horizon, rng)
-        frame = env.render()
-        frame = np.ascontiguousarray(frame[::-1, ::-1] if self.rotate_180 else frame, dtype=np.uint8)
-        return Episode(task, policy, seed, frame, success, ever, env.curr_path_length)
+            success, ever, clip = self._run(env, expert, policy, obs, horizon, rng)
+        frame = self._render(env)
+        clip = None if self.final_window == 1 else np.stack([*clip, frame])
+        return Episode(task, policy, seed, frame, success, ever, env.curr_path_length, clip)
 
-    def _run(self, env, expert, policy: str, obs, horizon: int, rng) -> tuple[bool, bool]:
-        """Step one episode; returns (success at the final step, success at any step)."""
+    def _render(self, env) -> np.ndarray:
+        frame = env.render()
+        return np.ascontiguousarray(frame[::-1, ::-1] if self.rotate_180 else frame, dtype=np.uint8)
+
+    def _run(self, env, expert, policy: str, obs, horizon: int, rng) -> tuple[bool, bool, list[np.ndarray]]:
+        """Step one episode; returns (success at the final step, success at any step, the frames before each of
+        the last final_window - 1 steps)."""
         success = ever = False
-        for _ in range(horizon):
+        clip: list[np.ndarray] = []
+        for step in range(horizon):
+            if step > horizon - self.final_window:
+                clip.append(self._render(env))
             if expert is None:
                 action = rng.uniform(-1.0, 1.0, size=env.action_space.shape)
             else:
@@ -119,7 +132,7 @@ class MetaWorldRollouts:
             ever = ever or success
             if terminated or truncated:
                 break
-        return success, ever
+        return success, ever, clip
 
     def close(self) -> None:
         for env in self._envs.values():

@@ -10,9 +10,9 @@ from planner_testkit import Reply, fake_encoder
 from robocot_jax.planner import rollouts as rollouts_module
 from robocot_jax.planner.__main__ import main
 from robocot_jax.planner.answers import AnswerCache
-from robocot_jax.planner.judge_eval import agreement, episode_plan, evaluate_judge, parse_mix
+from robocot_jax.planner.judge_eval import agreement, episode_plan, evaluate_judge, judged_frames, parse_mix
 from robocot_jax.planner.judges import make_judge
-from robocot_jax.planner.rollouts import MetaWorldRollouts, expert_policy
+from robocot_jax.planner.rollouts import Episode, MetaWorldRollouts, expert_policy
 from robocot_jax.planner.vlm_client import image_digest
 
 TASK = "drawer-open-v3"
@@ -76,6 +76,32 @@ def test_every_task_has_an_expert_and_bad_names_fail():
         MetaWorldRollouts().rollout("drawer-v3", "expert", 0)
     with pytest.raises(ValueError, match="policy must be one of"):
         MetaWorldRollouts().rollout(TASK, "greedy", 0)
+
+
+def test_rollouts_keep_the_end_clip_ending_with_the_final_frame(episodes):
+    windowed = MetaWorldRollouts(height=48, width=48, max_steps=150, final_window=4)
+    try:
+        episode = windowed.rollout(TASK, "random", 1)
+    finally:
+        windowed.close()
+    assert episode.final_clip.shape == (4, 48, 48, 3) and episodes[1].final_clip is None
+    np.testing.assert_array_equal(episode.final_clip[-1], episodes[1].final_frame)  # same seed, same end
+    assert episode.final_clip.std(axis=0).max() > 0  # the arm moves between the last four steps
+    with pytest.raises(ValueError, match="final_window must be >= 1"):
+        MetaWorldRollouts(final_window=0)
+
+
+def test_judged_frames_are_final_frames_or_end_clips_padded_at_the_start():
+    def episode(clip):
+        return Episode("t", "random", 0, clip[-1], False, False, len(clip), clip if len(clip) > 1 else None)
+
+    a = np.arange(3, dtype=np.uint8)[:, None, None, None] * np.ones((3, 2, 2, 3), np.uint8)  # frames 0, 1, 2
+    b = np.ones((2, 2, 2, 3), np.uint8)
+    frames = judged_frames([episode(a), episode(b)])
+    assert frames.shape == (2, 3, 2, 2, 3)
+    np.testing.assert_array_equal(frames[1, :, 0, 0, 0], [1, 1, 1])  # b's first frame repeated in front
+    np.testing.assert_array_equal(frames[0], a)
+    assert judged_frames([episode(a[:1]), episode(b)]).shape == (2, 2, 2, 3)  # any episode without a clip: frames
 
 
 def test_plan_mix_and_metrics():
@@ -164,3 +190,5 @@ def test_cli_encoder_judge_loads_given_or_shipped_weights(source, episodes, tmp_
     assert main(args) == 0  # the default encoder: its weights shipped in assets/, as train loads them
     assert loaded[-1] == ("default", str(encoders.shipped_weights("default")))
     assert "auroc" in capsys.readouterr().out
+    assert main(["judge-eval", "--task", TASK, "--judge", "gt", "--final-window", "8"]) == 2
+    assert "only the encoder judge takes clips" in capsys.readouterr().err

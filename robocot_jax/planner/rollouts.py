@@ -29,7 +29,7 @@ class Episode:
     success: bool  # the simulator's flag at the final step (the state the final frame shows)
     ever_success: bool  # success at any step
     steps: int
-    final_clip: np.ndarray | None = None  # uint8 [<=W, H, W, 3]: the last frames (final_window W > 1), else None
+    final_clip: np.ndarray | None = None  # uint8 [K, H, W, 3] frames of the episode's end (final_window > 1)
 
 
 class RolloutSource(Protocol):
@@ -53,7 +53,8 @@ def expert_policy(task: str):
 @dataclasses.dataclass
 class MetaWorldRollouts:
     """Rollouts in `metaworld`'s gym env, rendering only the final frame (`camera`, `height` x `width`), or with
-    `final_window` = W > 1 the frames of the last W steps (`Episode.final_clip`, ending with the final frame).
+    `final_window` = W > 1 frames of the states after the last W steps (`Episode.final_clip`, ending with the
+    final frame): all W, or `window_frames` = K of them evenly spaced as the reward resamples its windows.
 
     Frames are as MetaWorld returns them unless `rotate_180`."""
 
@@ -65,7 +66,8 @@ class MetaWorldRollouts:
     # MetaWorld's corner cameras are mounted upside down: through gymnasium's renderer their frames show the
     # table upside down. rotate_180 turns them upright (a rotation, not a mirror) for judges that care.
     rotate_180: bool = False
-    final_window: int = 1  # frames of the episode's end to keep: 1 = the final frame only
+    final_window: int = 1  # steps of the episode's end to show: 1 = the final frame only
+    window_frames: int = 0  # frames rendered over the final window (0: one per step); fewer renders, same span
 
     def __post_init__(self):
         if self.height < 16 or self.width < 16:
@@ -74,6 +76,9 @@ class MetaWorldRollouts:
             raise ValueError(f"max_steps must be >= 1 or None; got {self.max_steps!r}")
         if self.final_window < 1:
             raise ValueError(f"final_window must be >= 1 (1 = the final frame only); got {self.final_window!r}")
+        if not 0 <= self.window_frames <= self.final_window:
+            raise ValueError(f"window_frames must be in [0, final_window={self.final_window}] (0: every step); "
+                             f"got {self.window_frames!r}")
         self._envs: dict[str, object] = {}
 
     def _env(self, task: str):
@@ -104,23 +109,34 @@ class MetaWorldRollouts:
         with warnings.catch_warnings():
             # The drawer expert's gain of 50 is by design; MetaWorld warns about it on every call site.
             warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning)
-            success, ever, clip = self._run(env, expert, policy, obs, horizon, rng)
+            shown = self._window_states(horizon)
+            success, ever, rendered = self._run(env, expert, policy, obs, horizon, rng, set(shown[:-1]))
         frame = self._render(env)
-        clip = None if self.final_window == 1 else np.stack([*clip, frame])
+        # shown[-1] is the final state; states an episode cut short never reached show its last one
+        clip = None if self.final_window == 1 else np.stack([rendered.get(k, frame) for k in shown])
         return Episode(task, policy, seed, frame, success, ever, env.curr_path_length, clip)
+
+    def _window_states(self, horizon: int) -> list[int]:
+        """States (steps taken) the end clip shows, in order, ending with the final state `horizon`."""
+        from robocot_jax.rewards.windows import resample_indices
+
+        offsets = (np.arange(self.final_window) if not self.window_frames else
+                   np.asarray(resample_indices(np.int32(0), np.int32(self.final_window), self.window_frames)))
+        return [max(horizon - self.final_window + 1 + int(j), 0) for j in offsets]
 
     def _render(self, env) -> np.ndarray:
         frame = env.render()
         return np.ascontiguousarray(frame[::-1, ::-1] if self.rotate_180 else frame, dtype=np.uint8)
 
-    def _run(self, env, expert, policy: str, obs, horizon: int, rng) -> tuple[bool, bool, list[np.ndarray]]:
-        """Step one episode; returns (success at the final step, success at any step, the frames before each of
-        the last final_window - 1 steps)."""
+    def _run(self, env, expert, policy: str, obs, horizon: int, rng,
+             render_at: set[int]) -> tuple[bool, bool, dict[int, np.ndarray]]:
+        """Step one episode; returns (success at the final step, success at any step, {k: frame of the state
+        after k steps} for k in `render_at`)."""
         success = ever = False
-        clip: list[np.ndarray] = []
+        rendered: dict[int, np.ndarray] = {}
         for step in range(horizon):
-            if step > horizon - self.final_window:
-                clip.append(self._render(env))
+            if step in render_at:
+                rendered[step] = self._render(env)
             if expert is None:
                 action = rng.uniform(-1.0, 1.0, size=env.action_space.shape)
             else:
@@ -132,7 +148,7 @@ class MetaWorldRollouts:
             ever = ever or success
             if terminated or truncated:
                 break
-        return success, ever, clip
+        return success, ever, rendered
 
     def close(self) -> None:
         for env in self._envs.values():

@@ -79,16 +79,21 @@ def test_every_task_has_an_expert_and_bad_names_fail():
 
 
 def test_rollouts_keep_the_end_clip_ending_with_the_final_frame(episodes):
-    windowed = MetaWorldRollouts(height=48, width=48, max_steps=150, final_window=4)
+    windowed = MetaWorldRollouts(height=48, width=48, max_steps=150, final_window=5)
     try:
         episode = windowed.rollout(TASK, "random", 1)
+        windowed.window_frames = 3  # 3 of the 5 states, spaced as the reward resamples: the 1st, 3rd and 5th
+        sparse = windowed.rollout(TASK, "random", 1)
     finally:
         windowed.close()
-    assert episode.final_clip.shape == (4, 48, 48, 3) and episodes[1].final_clip is None
+    assert episode.final_clip.shape == (5, 48, 48, 3) and episodes[1].final_clip is None
     np.testing.assert_array_equal(episode.final_clip[-1], episodes[1].final_frame)  # same seed, same end
-    assert episode.final_clip.std(axis=0).max() > 0  # the arm moves between the last four steps
+    assert episode.final_clip.std(axis=0).max() > 0  # the arm moves between the last five steps
+    np.testing.assert_array_equal(sparse.final_clip, episode.final_clip[[0, 2, 4]])
     with pytest.raises(ValueError, match="final_window must be >= 1"):
         MetaWorldRollouts(final_window=0)
+    with pytest.raises(ValueError, match=r"window_frames must be in \[0, final_window=5\]"):
+        MetaWorldRollouts(final_window=5, window_frames=6)
 
 
 def test_judged_frames_are_final_frames_or_end_clips_padded_at_the_start():

@@ -110,6 +110,7 @@ def judged_frames(rolled: list[Episode]) -> np.ndarray:
     if any(ep.final_clip is None for ep in rolled):
         return np.stack([ep.final_frame for ep in rolled])
     length = max(len(ep.final_clip) for ep in rolled)
+
     def padded(clip):
         return np.concatenate([np.repeat(clip[:1], length - len(clip), axis=0), clip])
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from robocot_jax.config import (TrainConfig, add_config_args, apply_overrides, load_json, save_json, to_dict,
                                 validate)
+from robocot_jax.utils.provenance import append_environment
 
 # The embedded no-argument run: RoboCoT on drawer-open-v3, scaled down to finish on a 2-core CPU.  Besides the
 # budget (frames, episode length, evals, checkpoints) it departs from the paper defaults only for CPU time:
@@ -101,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if parallel.is_main_process():  # once per run, not once per process
         save_json(validate(cfg), out / "config.json")
+        append_environment(out / "environment.jsonl", event="resume" if resume else "start")
     start = time.time()
     try:
         summary = train_run(cfg, out, resume=resume)

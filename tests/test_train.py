@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import jax
 import pytest
 
 from robocot_jax import config, train
@@ -48,6 +49,8 @@ def test_cli_smoke_writes_everything(uninterrupted):
     assert (out / "eval.csv").read_text().startswith("frame,seed,success_rate,return")
     assert (out / "success_curve.png").stat().st_size > 1000
     assert len(list((out / "videos").iterdir())) == 7
+    environment = _rows(out / "environment.jsonl")  # what produced the run, one line per start or resume
+    assert environment[0]["event"] == "start" and environment[0]["packages"]["jax"] == jax.__version__
     assert sorted(p.name for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == ["2000", "2400"]  # keep 2
     seeds_differ = [r["return"] for r in evals if r["frame"] == 2400]
     assert seeds_differ[0] != seeds_differ[1]  # no key shared across seeds
@@ -72,6 +75,7 @@ def test_resume_after_sigkill_matches_uninterrupted(uninterrupted, tmp_path):
     assert train.main(["--resume", str(out)]) == 0
     assert _rows(out / "eval.jsonl") == _rows(uninterrupted / "eval.jsonl")
     assert _rows(out / "train.jsonl") == _rows(uninterrupted / "train.jsonl")
+    assert [r["event"] for r in _rows(out / "environment.jsonl")] == ["start", "resume"]  # nothing written is lost
 
 
 def test_nan_stops_with_step_seed_and_checkpoint(tmp_path, capsys):

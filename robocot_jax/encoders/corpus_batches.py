@@ -15,6 +15,8 @@ prompts with, so every clip of a batch is pushed away from its scene's failure w
 
 from __future__ import annotations
 
+import hashlib
+import json
 import zlib
 from pathlib import Path
 from typing import Sequence
@@ -90,6 +92,14 @@ class CorpusBatches:
         for b, (dy, dx) in enumerate(rng.integers(0, 2 * s + 1, size=(len(picks), 2))):
             out[b] = padded[b, :, dy : dy + h, dx : dx + w]
         return out
+
+    def fingerprint(self) -> str:
+        """sha256 of these rows (as indexed) and the frames they read: equal corpora give equal fingerprints."""
+        digest = hashlib.sha256(json.dumps(self.rows, sort_keys=True).encode())
+        for name, frames in self.frames.items():
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(frames).tobytes())
+        return digest.hexdigest()
 
     def caption(self, i: int, rng: np.random.Generator) -> str:
         row = self.rows[i]

@@ -33,6 +33,7 @@ from robocot_jax.encoders.corpus_batches import CorpusBatches, split_validation,
 from robocot_jax.encoders.corpus_captions import failure_kinds
 from robocot_jax.encoders.word_tokenizer import build_vocab
 from robocot_jax.rewards.formulas import l2_normalize
+from robocot_jax.utils.provenance import software_environment
 
 TRAIN_INFO, LOSS_PNG, CARD = "train_info.json", "loss.png", "card.md"
 
@@ -182,7 +183,8 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
             "steps_done": len(losses), "resumed_from": start, "seconds_this_run": round(seconds, 1), "device": jax.devices()[0].device_kind,
             "final_loss_mean_last_100": float(np.mean(losses[-100:])) if losses else None, "metrics": val,
             "corpus_meta": json.loads((Path(corpus) / "meta.json").read_text()).get("config", {})
-            if (Path(corpus) / "meta.json").is_file() else {}}
+            if (Path(corpus) / "meta.json").is_file() else {},
+            "train_data_sha256": batches.fingerprint(), "software": software_environment()}
     (out / TRAIN_INFO).write_text(json.dumps(info, indent=1) + "\n")
     plot_losses(losses, out / LOSS_PNG)
     write_card(out)

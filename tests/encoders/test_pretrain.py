@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -134,6 +135,8 @@ def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tm
     more = pretrain(folder, out, PretrainConfig(**{**cfg.__dict__, "steps": 5}), work_dir=work,
                     encoder_config=TINY_ENCODER, progress=False)
     assert more["steps_done"] == 5 and more["resumed_from"] == 3
+    assert more["train_data_sha256"] == info["train_data_sha256"] and len(info["train_data_sha256"]) == 64
+    assert info["software"]["packages"]["jax"] == jax.__version__ and info["software"]["backend"] == "cpu"
     assert json.loads((out / "train_info.json").read_text())["steps_done"] == 5
     # a time limit stops after the step that crosses it, checkpoints and saves; the next run resumes there
     cut = pretrain(folder, out, PretrainConfig(**{**cfg.__dict__, "steps": 50, "time_limit": 1e-9}), work_dir=work,

@@ -91,7 +91,8 @@ def _judge_eval(args) -> int:
                          "judge sees the final frame (leave --final-window at 1)")
     source = MetaWorldRollouts(camera=args.camera, height=args.size, width=args.size, max_steps=args.max_steps,
                                rotate_180=args.rotate_180, final_window=args.final_window,
-                               window_frames=min(args.window_frames, args.final_window))
+                               window_frames=(min(8, args.final_window) if args.window_frames is None
+                                              else args.window_frames))
     try:
         if args.judge == "encoder":
             enable_compilation_cache()
@@ -138,9 +139,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--final-window", type=int, default=1,
                     help="judge the frames of the last N steps (the encoder judge resamples them to its clip length, "
                          "as the reward does its windows); 1 = the final frame only, as the paper's judge sees")
-    ev.add_argument("--window-frames", type=int, default=8,
-                    help="frames rendered over --final-window, evenly spaced (default 8, the default encoder's clip "
-                         "length; 0 = one per step)")
+    ev.add_argument("--window-frames", type=int, default=None,
+                    help="frames rendered over --final-window, evenly spaced, at most --final-window (default 8, "
+                         "the default encoder's clip length, or --final-window if shorter; 0 = one per step)")
     ev.add_argument("--max-steps", type=int, help="episode length (default: the env's 500)")
     ev.add_argument("--reference", action="store_true",
                     help="vlm judge: show a successful expert frame first, as the paper's prompt does")

@@ -197,3 +197,6 @@ def test_cli_encoder_judge_loads_given_or_shipped_weights(source, episodes, tmp_
     assert "auroc" in capsys.readouterr().out
     assert main(["judge-eval", "--task", TASK, "--judge", "gt", "--final-window", "8"]) == 2
     assert "only the encoder judge takes clips" in capsys.readouterr().err
+    monkeypatch.setattr(rollouts_module, "MetaWorldRollouts", MetaWorldRollouts)  # the real one checks its args
+    assert main([*args, "--final-window", "4", "--window-frames", "6"]) == 2  # more frames than the window has
+    assert "window_frames must be in [0, final_window=4]" in capsys.readouterr().err

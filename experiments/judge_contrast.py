@@ -1,0 +1,106 @@
+"""Which contrast set makes the encoder a better success judge? (issue 7's judge study)
+
+    python -m experiments.judge_contrast [--tasks paper10] [--episodes 40] [--seed 0] [--json OUT]
+
+Rolls out the same episodes as `planner judge-eval --judge encoder` (MetaWorld's gym env, the default policy mix,
+seeds seed..seed+episodes-1, final frame repeated to the clip), embeds each final frame once with the shipped
+encoder, and scores it against the simulator's flag (AUROC, threshold-free) under several text sets:
+
+- `failures`: softmax over [success, the task's failure prompts] at success (what `EncoderJudge` does);
+- `raw`: the similarity to the success description alone (no contrast);
+- `tasks`: softmax over [success, the other tasks' success descriptions] (contrast across tasks);
+- `failures+tasks`: both contrast sets at once;
+- `subgoals`: eq. 3 on the final frame: max over the task's sub-goal prompts vs the failures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+
+def nce_success(video: np.ndarray, positives: np.ndarray, negatives: np.ndarray, temperature: float) -> np.ndarray:
+    """[N]: softmax over [best positive, negatives...] of similarity / temperature, at the positive."""
+    best = (video @ positives.T).max(axis=-1, keepdims=True) / temperature
+    logits = np.concatenate([best, video @ negatives.T / temperature], axis=-1) if len(negatives) else best
+    logits = logits - logits.max(axis=-1, keepdims=True)
+    return np.exp(logits[:, 0]) / np.exp(logits).sum(axis=-1)
+
+
+def scores(video: np.ndarray, text: dict[str, np.ndarray], task: str, temperature: float) -> dict[str, np.ndarray]:
+    """Each contrast set's P(success) (or raw similarity) for unit-normalised `video` [N, D]."""
+    own = text[task]
+    others = np.concatenate([t["success"] for name, t in text.items() if name != task])
+    return {"failures": nce_success(video, own["success"], own["failures"], temperature),
+            "raw": (video @ own["success"].T)[:, 0],
+            "tasks": nce_success(video, own["success"], others, temperature),
+            "failures+tasks": nce_success(video, own["success"], np.concatenate([own["failures"], others]),
+                                          temperature),
+            "subgoals": nce_success(video, own["subgoals"], own["failures"], temperature)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.judge_contrast", description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", default="paper10", help="comma-separated MetaWorld v3 names, or paper10")
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", help="write per-task AUROCs and per-episode scores here")
+    args = parser.parse_args(argv)
+
+    from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
+
+    setup_rendering()
+    enable_compilation_cache()
+    from robocot_jax.encoders import load_encoder, shipped_weights
+    from robocot_jax.encoders.evaluate import auroc
+    from robocot_jax.envs.tasks import PAPER10
+    from robocot_jax.planner.judge_eval import episode_plan, judged_frames
+    from robocot_jax.planner.judges import EncoderJudge
+    from robocot_jax.planner.library import get_prompts
+    from robocot_jax.planner.rollouts import MetaWorldRollouts
+
+    tasks = list(PAPER10) if args.tasks == "paper10" else args.tasks.split(",")
+    encoder, params = load_encoder("default", str(shipped_weights("default")))
+    judge = EncoderJudge(encoder, params)  # its clip shaping and temperature, so scores match judge-eval's
+
+    def embed(texts):
+        out = np.asarray(encoder.encode_text(params, np.asarray(encoder.tokenize(list(texts)))), np.float64)
+        return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+    all_tasks = sorted(set(tasks) | set(PAPER10))  # the cross-task contrast uses all ten paper tasks
+    text = {t: {"success": embed([get_prompts(t).success]), "failures": embed(get_prompts(t).failures),
+                "subgoals": embed(get_prompts(t).subgoals)} for t in all_tasks}
+    source = MetaWorldRollouts()
+    results = {}
+    try:
+        for task in tasks:
+            plan = episode_plan(args.episodes)
+            rolled = [source.rollout(task, policy, args.seed + i) for i, policy in enumerate(plan)]
+            truth = np.array([ep.success for ep in rolled], bool)
+            video = np.asarray(encoder.encode_video(params, judge._clips(judged_frames(rolled))), np.float64)
+            video = video / np.linalg.norm(video, axis=-1, keepdims=True)
+            per_set = scores(video, text, task, judge.temperature)
+            aurocs = {name: (auroc(s[truth], s[~truth]) if truth.any() and (~truth).any() else None)
+                      for name, s in per_set.items()}
+            results[task] = {"gt_successes": int(truth.sum()), "episodes": len(rolled), "auroc": aurocs,
+                             "scores": {name: s.tolist() for name, s in per_set.items()}, "gt": truth.tolist(),
+                             "policies": [ep.policy for ep in rolled]}
+            print(task, int(truth.sum()), " ".join(f"{k}={v:.2f}" for k, v in aurocs.items() if v is not None),
+                  flush=True)
+    finally:
+        source.close()
+    names = list(next(iter(results.values()))["auroc"])
+    for name in names:
+        values = [r["auroc"][name] for r in results.values() if r["auroc"][name] is not None]
+        print(f"{name:<16} mean AUROC {np.mean(values):.3f}  >= 0.8 on {sum(v >= 0.8 for v in values)}/{len(values)}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"seed": args.seed, "temperature": judge.temperature, "tasks": results}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
 
     tasks = list(PAPER10) if args.tasks == "paper10" else args.tasks.split(",")
     encoder, params = load_encoder("default", str(shipped_weights("default")))
-    judge = EncoderJudge(encoder, params)  # its clip shaping and temperature, so scores match judge-eval's
+    judge = EncoderJudge(encoder, params)  # its clips() and temperature, so scores match judge-eval's
 
     def embed(texts):
         out = np.asarray(encoder.encode_text(params, np.asarray(encoder.tokenize(list(texts)))), np.float64)
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             plan = episode_plan(args.episodes)
             rolled = [source.rollout(task, policy, args.seed + i) for i, policy in enumerate(plan)]
             truth = np.array([ep.success for ep in rolled], bool)
-            video = np.asarray(encoder.encode_video(params, judge._clips(judged_frames(rolled))), np.float64)
+            video = np.asarray(encoder.encode_video(params, judge.clips(judged_frames(rolled))), np.float64)
             video = video / np.linalg.norm(video, axis=-1, keepdims=True)
             per_set = scores(video, text, task, judge.temperature)
             aurocs = {name: (auroc(s[truth], s[~truth]) if truth.any() and (~truth).any() else None)

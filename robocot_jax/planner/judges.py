@@ -142,7 +142,7 @@ class EncoderJudge(BaseJudge):
                 self._text[task] = self.encoder.encode_text(self.params, jnp.asarray(tokens))
             return self._text[task]
 
-    def _clips(self, frames: np.ndarray) -> np.ndarray:
+    def clips(self, frames: np.ndarray) -> np.ndarray:
         """[N, H, W, 3] final frames repeated to the clip length; [N, T, H, W, 3] clips resampled to it as the
         reward resamples its windows (T evenly spaced frames, the last one kept)."""
         if frames.ndim == 4:
@@ -155,7 +155,7 @@ class EncoderJudge(BaseJudge):
         return frames
 
     def __call__(self, final_frames, task, *, sim_success=None) -> JudgeResult:
-        clips = self._clips(check_final_frames(final_frames, self.name))
+        clips = self.clips(check_final_frames(final_frames, self.name))
         text = self.text_embeddings(task)
         probs = [np.asarray(self._score(self.params, jnp.asarray(clips[i:i + self.batch_size]), text))
                  for i in range(0, len(clips), self.batch_size)]

@@ -48,7 +48,7 @@ def test_encoder_judge_scores_success_against_failures():
     clip = np.repeat(_frames([255])[:, None], 2, axis=1)  # [N, T, H, W, 3] clips are accepted as they are
     assert judge(clip, TASK).success.tolist() == [True]
     long_clip = _frames([255, 0, 0, 0, 255])[None]  # T = 5 -> the encoder's 2 frames: the first and the last
-    np.testing.assert_array_equal(judge._clips(long_clip), long_clip[:, [0, 4]])
+    np.testing.assert_array_equal(judge.clips(long_clip), long_clip[:, [0, 4]])
     assert judge(long_clip, TASK).success.tolist() == [True]  # all five frames averaged would read blue
     future = judge.judge_async(_frames([255, 0]), TASK)
     assert isinstance(future, concurrent.futures.Future) and future.result().success.tolist() == [True, False]

@@ -7,7 +7,7 @@ seeds seed..seed+episodes-1, final frame repeated to the clip), embeds each fina
 encoder, and scores it against the simulator's flag (AUROC, threshold-free) under several text sets:
 
 - `failures`: softmax over [success, the task's failure prompts] at success (what `EncoderJudge` does);
-- `raw`: the similarity to the success description alone (no contrast);
+- `raw`: the similarity (the encoder's dot or cosine) to the success description alone (no contrast);
 - `tasks`: softmax over [success, the other tasks' success descriptions] (contrast across tasks);
 - `failures+tasks`: both contrast sets at once;
 - `subgoals`: eq. 3 on the final frame: max over the task's sub-goal prompts vs the failures.
@@ -22,24 +22,23 @@ import sys
 import numpy as np
 
 
-def nce_success(video: np.ndarray, positives: np.ndarray, negatives: np.ndarray, temperature: float) -> np.ndarray:
-    """[N]: softmax over [best positive, negatives...] of similarity / temperature, at the positive."""
-    best = (video @ positives.T).max(axis=-1, keepdims=True) / temperature
-    logits = np.concatenate([best, video @ negatives.T / temperature], axis=-1) if len(negatives) else best
-    logits = logits - logits.max(axis=-1, keepdims=True)
-    return np.exp(logits[:, 0]) / np.exp(logits).sum(axis=-1)
+def scores(video, text: dict, task: str, kind: str, temperature: float) -> dict[str, np.ndarray]:
+    """Each contrast set's P(success) (eq. 3, `rewards.formulas.robocot_nce`) or raw similarity (`kind`: the
+    encoder's "dot" or "cosine") for video embeddings `[N, D]` and per-task text embeddings."""
+    from robocot_jax.rewards.formulas import robocot_nce, similarity
 
-
-def scores(video: np.ndarray, text: dict[str, np.ndarray], task: str, temperature: float) -> dict[str, np.ndarray]:
-    """Each contrast set's P(success) (or raw similarity) for unit-normalised `video` [N, D]."""
     own = text[task]
     others = np.concatenate([t["success"] for name, t in text.items() if name != task])
-    return {"failures": nce_success(video, own["success"], own["failures"], temperature),
-            "raw": (video @ own["success"].T)[:, 0],
-            "tasks": nce_success(video, own["success"], others, temperature),
-            "failures+tasks": nce_success(video, own["success"], np.concatenate([own["failures"], others]),
-                                          temperature),
-            "subgoals": nce_success(video, own["subgoals"], own["failures"], temperature)}
+
+    def nce(positives, negatives):
+        return np.asarray(robocot_nce(similarity(video, positives, kind), similarity(video, negatives, kind),
+                                      temperature))
+
+    return {"failures": nce(own["success"], own["failures"]),
+            "raw": np.asarray(similarity(video, own["success"], kind))[:, 0],
+            "tasks": nce(own["success"], others),
+            "failures+tasks": nce(own["success"], np.concatenate([own["failures"], others])),
+            "subgoals": nce(own["subgoals"], own["failures"])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,22 +66,19 @@ def main(argv: list[str] | None = None) -> int:
     judge = EncoderJudge(encoder, params)  # its clips() and temperature, so scores match judge-eval's
 
     def embed(texts):
-        out = np.asarray(encoder.encode_text(params, np.asarray(encoder.tokenize(list(texts)))), np.float64)
-        return out / np.linalg.norm(out, axis=-1, keepdims=True)
+        return np.asarray(encoder.encode_text(params, np.asarray(encoder.tokenize(list(texts)))))
 
     all_tasks = sorted(set(tasks) | set(PAPER10))  # the cross-task contrast uses all ten paper tasks
     text = {t: {"success": embed([get_prompts(t).success]), "failures": embed(get_prompts(t).failures),
                 "subgoals": embed(get_prompts(t).subgoals)} for t in all_tasks}
     source = MetaWorldRollouts()
-    results = {}
+    results, plan = {}, episode_plan(args.episodes)
     try:
         for task in tasks:
-            plan = episode_plan(args.episodes)
             rolled = [source.rollout(task, policy, args.seed + i) for i, policy in enumerate(plan)]
             truth = np.array([ep.success for ep in rolled], bool)
-            video = np.asarray(encoder.encode_video(params, judge.clips(judged_frames(rolled))), np.float64)
-            video = video / np.linalg.norm(video, axis=-1, keepdims=True)
-            per_set = scores(video, text, task, judge.temperature)
+            video = np.asarray(encoder.encode_video(params, judge.clips(judged_frames(rolled))))
+            per_set = scores(video, text, task, encoder.similarity, judge.temperature)
             aurocs = {name: (auroc(s[truth], s[~truth]) if truth.any() and (~truth).any() else None)
                       for name, s in per_set.items()}
             results[task] = {"gt_successes": int(truth.sum()), "episodes": len(rolled), "auroc": aurocs,

@@ -23,6 +23,7 @@ import numpy as np
 
 from robocot_jax.encoders.base import Encoder, check_frames, nce_temperature
 from robocot_jax.planner.library import get_prompts
+from robocot_jax.rewards.formulas import SIMILARITIES, similarity
 from robocot_jax.rewards.windows import resample_indices
 
 
@@ -112,7 +113,7 @@ class EncoderJudge(BaseJudge):
                  prompts_for: Callable[[str], Any] = get_prompts):
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"encoder judge: threshold must be in (0, 1); got {threshold!r}")
-        if encoder.similarity not in ("dot", "cosine"):
+        if encoder.similarity not in SIMILARITIES:
             raise ValueError(f"encoder judge: similarity must be 'dot' or 'cosine'; got {encoder.similarity!r}")
         self.temperature = temperature or float(nce_temperature(encoder, params))
         if self.temperature <= 0:
@@ -126,11 +127,7 @@ class EncoderJudge(BaseJudge):
         self._score = jax.jit(self._p_success)
 
     def _p_success(self, params, clips, text):
-        video = self.encoder.encode_video(params, clips)
-        if self.encoder.similarity == "cosine":
-            video = video / jnp.linalg.norm(video, axis=-1, keepdims=True)
-            text = text / jnp.linalg.norm(text, axis=-1, keepdims=True)
-        logits = (video @ text.T) / self.temperature
+        logits = similarity(self.encoder.encode_video(params, clips), text, self.encoder.similarity) / self.temperature
         return jax.nn.softmax(logits, axis=-1)[:, 0]
 
     def text_embeddings(self, task: str) -> jnp.ndarray:

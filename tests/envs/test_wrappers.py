@@ -9,8 +9,11 @@ from robocot_jax import envs
 from robocot_jax.envs.wrappers import BatchedEnv
 
 
-def test_auto_reset_and_episode_stats():
-    env = BatchedEnv(envs.make("drawer-open-v3", episode_length=3), num_envs=2)
+# The wrapper is pure JAX over any backend's state; CI runs it on the native backend (~30 s on 2 cores, cold)
+# instead of MJX (~100 s of CPU compile of reset + step); `pytest -m slow` runs it on MJX too.
+@pytest.mark.parametrize("backend", ["native", pytest.param("jax", marks=pytest.mark.slow)])
+def test_auto_reset_and_episode_stats(backend):
+    env = BatchedEnv(envs.make("drawer-open-v3", episode_length=3, backend=backend), num_envs=2)
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     step = jax.jit(env.step)
     first_vecs = np.asarray(state.info["rand_vec"])

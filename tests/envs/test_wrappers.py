@@ -9,8 +9,8 @@ from robocot_jax import envs
 from robocot_jax.envs.wrappers import BatchedEnv
 
 
-# The wrapper is pure JAX over any backend's state; CI runs it on the native backend (~30 s on 2 cores, cold)
-# instead of MJX (~100 s of CPU compile of reset + step); `pytest -m slow` runs it on MJX too.
+# The wrapper is pure JAX over any backend's state; CI runs it on the native backend, whose compile is about half
+# MJX's (2-core CPU, cold cache, same load: 127.6 s native vs 239.9 s MJX); `pytest -m slow` runs it on MJX too.
 @pytest.mark.parametrize("backend", ["native", pytest.param("jax", marks=pytest.mark.slow)])
 def test_auto_reset_and_episode_stats(backend):
     env = BatchedEnv(envs.make("drawer-open-v3", episode_length=3, backend=backend), num_envs=2)

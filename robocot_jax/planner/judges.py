@@ -114,7 +114,7 @@ class EncoderJudge(BaseJudge):
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"encoder judge: threshold must be in (0, 1); got {threshold!r}")
         if encoder.similarity not in SIMILARITIES:
-            raise ValueError(f"encoder judge: similarity must be 'dot' or 'cosine'; got {encoder.similarity!r}")
+            raise ValueError(f"encoder judge: similarity must be one of {SIMILARITIES}; got {encoder.similarity!r}")
         self.temperature = temperature or float(nce_temperature(encoder, params))
         if self.temperature <= 0:
             raise ValueError(f"encoder judge: temperature must be > 0; got {temperature!r}")

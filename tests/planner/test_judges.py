@@ -64,7 +64,7 @@ def test_encoder_judge_cosine_and_bad_input():
         judge(np.zeros((1, 4, 4, 3), np.uint8), TASK)
     with pytest.raises(ValueError, match=r"threshold must be in \(0, 1\); got 1.5"):
         make_judge("encoder", encoder=encoder, params=None, threshold=1.5)
-    with pytest.raises(ValueError, match=r"similarity must be one of \('dot', 'cosine'\); got 'l2'"):
+    with pytest.raises(ValueError, match=r"encoder judge: similarity must be one of \('dot', 'cosine'\); got 'l2'"):
         make_judge("encoder", encoder=fake_encoder("l2"), params=None)
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from robocot_jax.encoders.base import Encoder, check_frames, nce_temperature
 from robocot_jax.planner.library import get_prompts
-from robocot_jax.rewards.formulas import SIMILARITIES, similarity
+from robocot_jax.rewards.formulas import check_similarity, similarity
 from robocot_jax.rewards.windows import resample_indices
 
 
@@ -113,8 +113,7 @@ class EncoderJudge(BaseJudge):
                  prompts_for: Callable[[str], Any] = get_prompts):
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"encoder judge: threshold must be in (0, 1); got {threshold!r}")
-        if encoder.similarity not in SIMILARITIES:
-            raise ValueError(f"encoder judge: similarity must be one of {SIMILARITIES}; got {encoder.similarity!r}")
+        check_similarity(encoder.similarity, "encoder judge: ")
         self.temperature = temperature or float(nce_temperature(encoder, params))
         if self.temperature <= 0:
             raise ValueError(f"encoder judge: temperature must be > 0; got {temperature!r}")

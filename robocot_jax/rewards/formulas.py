@@ -12,10 +12,15 @@ def l2_normalize(x: jnp.ndarray, eps: float = 1e-8) -> jnp.ndarray:
     return x / jnp.maximum(jnp.linalg.norm(x, axis=-1, keepdims=True), eps)
 
 
+def check_similarity(kind: str, where: str = "") -> None:
+    """Raise a clear error unless `kind` is one of SIMILARITIES; `where` prefixes the message ('encoder judge: ')."""
+    if kind not in SIMILARITIES:
+        raise ValueError(f"{where}similarity must be one of {SIMILARITIES}; got {kind!r}")
+
+
 def similarity(video: jnp.ndarray, text: jnp.ndarray, kind: str) -> jnp.ndarray:
     """video `[..., D]`, text `[P, D]` -> `[..., P]` raw dot products or cosines."""
-    if kind not in SIMILARITIES:
-        raise ValueError(f"similarity must be one of {SIMILARITIES}; got {kind!r}")
+    check_similarity(kind)
     if kind == "cosine":
         video, text = l2_normalize(video), l2_normalize(text)
     return video @ text.T

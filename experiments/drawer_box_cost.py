@@ -1,4 +1,5 @@
-"""MJX step cost of the drawer scene's two box colliders (front panel 44, top plate 41): pads only, all fingers, none.
+"""MJX step cost of the drawer scene's two box colliders (front panel 44, top plate 41): as committed, pads only,
+all fingers, none.
 
     python experiments/drawer_box_cost.py [BATCH]   # one JSON row per variant: colliding geoms, contacts, steps/s
 
@@ -18,16 +19,24 @@ from robocot_jax.utils.jax_setup import import_mjx_quietly
 
 
 def variants() -> dict[str, SceneConfig]:
-    """The committed scene (boxes hit the finger pads only), the same boxes hit by all four finger boxes
-    (the scene of sessions 5-7), and no boxes at all (the scene of session 1)."""
+    """The committed scene (front panel 44 hit by claws and pads, top plate 41 by the pads), both boxes hit by
+    the pads only (the scene of sessions 8-13), both by all four finger boxes (sessions 5-7), and no boxes at
+    all (session 1). The boxes are the scene's `inflate` selectors."""
     current = SceneConfig.load("drawer")
-    all_fingers: dict[str, tuple] = {}
-    for role, sel in current.colliders.items():
-        target = role.removesuffix("_pads")  # object_pads -> object, barrier_pads -> barrier
-        all_fingers[target] = all_fingers.get(target, ()) + sel
-    no_boxes = {role: sel for role, sel in current.colliders.items() if not role.endswith("_pads")}
-    return {"current": current, "all_fingers": dataclasses.replace(current, colliders=all_fingers),
-            "no_boxes": dataclasses.replace(current, colliders=no_boxes)}
+
+    def regrouped(box_role) -> dict[str, tuple]:
+        colliders: dict[str, tuple] = {}
+        for role, selectors in current.colliders.items():
+            for sel in selectors:
+                target = box_role(role.removesuffix("_pads")) if "inflate" in sel else role
+                if target:
+                    colliders[target] = colliders.get(target, ()) + (sel,)
+        return colliders
+
+    return {"current": current,
+            "pads_only": dataclasses.replace(current, colliders=regrouped(lambda role: role + "_pads")),
+            "all_fingers": dataclasses.replace(current, colliders=regrouped(lambda role: role)),
+            "no_boxes": dataclasses.replace(current, colliders=regrouped(lambda role: None))}
 
 
 def main(batch: int) -> None:

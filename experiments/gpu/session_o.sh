@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Session 8, a short last call (<= CALL_S, default 480 s) when the device budget cannot hold session_n.sh:
-# issue 2 first (priority 1): raw mjx.step of the drawer scene at 4,096 envs with its boxes hitting the pads
-# only / all fingers / absent (experiments/drawer_box_cost.py), then the env bench of the committed scene at
+# issue 2 first (priority 1): raw mjx.step of the drawer scene at 4,096 envs with its boxes as committed / hitting
+# the pads only / all fingers / absent (experiments/drawer_box_cost.py), then the env bench of the committed scene at
 # 4,096 envs; issue 8's sweep at 32 seeds with what is left (no warm-up: its compile time is in the row).
 # SWEEP=0 skips the sweep (a first call that only carries files for the next).  Carries wheels and .gl
 # (and wheels_warp/a when session_l.sh follows).  Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_o.sh

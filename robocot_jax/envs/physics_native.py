@@ -5,7 +5,8 @@ at batch 64, a tenth of MetaWorld's own env. This backend keeps everything else 
 logic, observation, reward, kinematics via `mjx.kinematics`, the jitted/scanned/vmapped training program)
 and hands only the `frame_skip` physics steps to C MuJoCo through `jax.pure_callback`:
 - the model is the env's own `scene.physics_model` (same colliders and solver settings as the `jax`
-  backend), so CPU and accelerator runs train on one environment up to float32-vs-float64 numerics;
+  backend, less the margin shells MJX's box-box test needs: C MuJoCo applies margins itself), so CPU and
+  accelerator runs train on one environment up to those shells and float32-vs-float64 numerics;
 - the callback receives the whole vmapped batch at once (`vmap_method="broadcast_all"`: seeds x envs
   arrive as leading axes), splits it over `threads` workers, each with its own MjModel copy (a task moves
   bodies per episode: their `body_pos` is set on that copy before each env's steps) and MjData;

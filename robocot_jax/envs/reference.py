@@ -27,17 +27,19 @@ def reference_env(name: str, render_mode: str | None = None, camera_name: str | 
     return env
 
 
-def on_physics_model(env: Any, scene_name: str) -> Any:
+def on_physics_model(env: Any, scene_name: str, margin_shells: bool = True) -> Any:
     """Swap MetaWorld's env onto our physics model of `scene_name` (collisions as in MJX, geom names kept).
 
     MetaWorld then steps natively with our collider and solver choices: a seconds-long check of a scene
-    file that separates collider choices from MJX numerics (no MJX compile).
+    file that separates collider choices from MJX numerics (no MJX compile). `margin_shells=False` gives
+    the `native` backend's model (boxes at MetaWorld's size; see `scene.build_physics_model`).
     """
     import mujoco
 
     from robocot_jax.envs import scene
 
-    env.model = scene.build_physics_model(scene.SceneConfig.load(scene_name), drop_visual=False)
+    env.model = scene.build_physics_model(scene.SceneConfig.load(scene_name), drop_visual=False,
+                                          margin_shells=margin_shells)
     env.data = mujoco.MjData(env.model)
     return env
 

@@ -9,7 +9,8 @@ with 50 solver iterations and 100-200 candidate contact pairs. So, with `mujoco.
   3. assigns collision bits by role (gripper / object / obstacle / support) so MJX builds few pairs;
   4. converts chosen cylinders to boxes or capsules and cuts solver iterations;
   5. grows chosen boxes by `inflate` with an equal gap: MJX's box-box test reports only penetration
-     (it ignores margins), so a box the 1 mm-margin fingers rest on gets the margin as a shell instead.
+     (it ignores margins), so a box the 1 mm-margin fingers rest on gets the margin as a shell instead
+     (`margin_shells=False` skips this for C MuJoCo, the `native` backend, which honours margins itself).
 The per-scene choices are data in `assets/scenes/<scene>.json`; the gripper's colliders, shared by every
 scene, are in `assets/scenes/sawyer_gripper.json`. The visual model is MetaWorld's own, untouched.
 """
@@ -136,8 +137,11 @@ def _check_selector(scene: str, sel: dict[str, Any]) -> None:
         raise ValueError(f"scene {scene!r}: selector {sel}: inflate must be in [0, 0.01] m")
 
 
-def build_physics_model(config: SceneConfig, drop_visual: bool = True) -> mujoco.MjModel:
+def build_physics_model(config: SceneConfig, drop_visual: bool = True, margin_shells: bool = True) -> mujoco.MjModel:
     """Compile the stripped MJX physics model for `config` (see the module docstring).
+
+    `margin_shells=False` leaves `inflate` boxes at MetaWorld's size: for C MuJoCo (the `native` backend),
+    which applies the fingers' margin itself, so the square shell would only move contacts off the box edges.
 
     `drop_visual=False` keeps the unselected geoms (and meshes) with collisions off instead of deleting
     them: the same contacts, but MetaWorld's geom names still resolve, so MetaWorld's own env can run
@@ -190,11 +194,12 @@ def build_physics_model(config: SceneConfig, drop_visual: bool = True) -> mujoco
                 geom.type, geom.size = mujoco.mjtGeom.mjGEOM_BOX, np.array([radius, radius, half])
             else:  # a capsule keeps the axis length: shorten its cylinder part by the radius
                 geom.type, geom.size = mujoco.mjtGeom.mjGEOM_CAPSULE, np.array([radius, max(half - radius, 1e-4), 0])
-        if sel.get("inflate"):  # MJX's box_box ignores margins: a shell of the gripper's margin, as a gap
+        if sel.get("inflate"):  # MJX's box_box ignores margins: the fingers' margin as a shell (not for C MuJoCo)
             if geom.type != mujoco.mjtGeom.mjGEOM_BOX:
                 raise ValueError(f"scene {config.name!r}: selector {sel}: inflate applies to boxes only")
-            geom.size = np.asarray(geom.size) + sel["inflate"]
-            geom.gap = geom.gap + sel["inflate"]
+            if margin_shells:
+                geom.size = np.asarray(geom.size) + sel["inflate"]
+                geom.gap = geom.gap + sel["inflate"]
     unused = [sel for (_, sel), u in zip(selectors, used) if not u]
     if unused:
         raise ValueError(f"scene {config.name!r}: selectors matched no colliding geom: {unused}")
@@ -224,13 +229,14 @@ def _cache_key(config: SceneConfig) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def physics_model(scene: str, use_disk_cache: bool = True) -> mujoco.MjModel:
+def physics_model(scene: str, use_disk_cache: bool = True, margin_shells: bool = True) -> mujoco.MjModel:
     """The physics MjModel for `scene`, cached in memory and (as .mjb) under `cache_dir()/scenes`."""
     config = SceneConfig.load(scene)
-    path = cache_dir() / "scenes" / f"{scene}-{_cache_key(config)}.mjb"
+    shells = "" if margin_shells else "-noshells"
+    path = cache_dir() / "scenes" / f"{scene}-{_cache_key(config)}{shells}.mjb"
     if use_disk_cache and path.exists():
         return mujoco.MjModel.from_binary_path(str(path))
-    model = build_physics_model(config)
+    model = build_physics_model(config, margin_shells=margin_shells)
     if use_disk_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")

@@ -100,3 +100,13 @@ def test_train_config_native_threads_reaches_the_env():
 
     cfg = validate(dataclasses.replace(TrainConfig(), task="button-press-topdown-v3", physics="native", native_threads=3))
     assert adapters.make_env(cfg).config.native_threads == 3
+
+
+def test_native_backend_keeps_metaworld_box_sizes():
+    """The native env's model has no MJX margin shells (C MuJoCo applies the fingers' margin); the jax env's has."""
+    from robocot_jax import envs
+
+    native, mjx_env = (envs.make("drawer-close-v3", backend=b) for b in ("native", "jax"))
+    grown = mjx_env.mj_model.geom_gap > 0
+    assert grown.any() and not (native.mj_model.geom_gap > 0).any()
+    np.testing.assert_allclose(mjx_env.mj_model.geom_size[grown], native.mj_model.geom_size[grown] + 0.001)

@@ -65,21 +65,26 @@ def test_bad_scene_inputs_raise_clear_errors():
 
 
 def test_index_selector_pad_only_roles_and_inflated_boxes(drawer_models):
+    """MJX's model grows both boxes by the fingers' margin; the native backend's keeps MetaWorld's sizes."""
     phys, vis = drawer_models
     boxes = [g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and phys.geom_gap[g] > 0]
     by_body = {phys.body(phys.geom_bodyid[g]).name: g for g in boxes}
     assert sorted(by_body) == ["drawer_link", "drawercase_link"]
+    native = scene.physics_model("drawer", margin_shells=False)
     for body, index in (("drawer_link", 44), ("drawercase_link", 41)):  # the scene file's geom indices
         g = by_body[body]
         np.testing.assert_allclose(phys.geom_size[g], vis.geom_size[index] + 0.001)
         assert phys.geom_gap[g] == pytest.approx(0.001)
+        np.testing.assert_allclose(native.geom_size[g], vis.geom_size[index])  # the same geoms, no shell
+        assert native.geom_gap[g] == 0
     case, panel = by_body["drawercase_link"], by_body["drawer_link"]
     assert (phys.geom_contype[case], phys.geom_conaffinity[case]) == scene.ROLE_BITS["barrier_pads"]
-    assert (phys.geom_contype[panel], phys.geom_conaffinity[panel]) == scene.ROLE_BITS["object_pads"]
+    assert (phys.geom_contype[panel], phys.geom_conaffinity[panel]) == scene.ROLE_BITS["object"]
     pad, claw = phys.geom("rightpad_geom").id, phys.geom("rightclaw_it").id
-    for box in (case, panel):  # the boxes hit the finger pads only (box-box pairs are MJX's costliest)
-        assert phys.geom_contype[pad] & phys.geom_conaffinity[box]
-        assert not phys.geom_contype[claw] & phys.geom_conaffinity[box]
+    assert phys.geom_contype[pad] & phys.geom_conaffinity[case]  # the case's top plate hits the pads only
+    assert not phys.geom_contype[claw] & phys.geom_conaffinity[case]  # (box-box pairs are MJX's costliest)
+    for finger in (pad, claw):  # the front panel hits claws and pads, as in MetaWorld
+        assert phys.geom_contype[finger] & phys.geom_conaffinity[panel]
     assert not scene.ROLE_BITS["object"][0] & phys.geom_conaffinity[case]  # the drawer passes the case
     handle = next(g for g in range(phys.ngeom) if phys.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE)
     assert phys.geom_contype[claw] & phys.geom_conaffinity[handle]  # the claws still hook the handle
@@ -117,20 +122,39 @@ def test_drop_visual_false_keeps_names_and_the_same_contacts():
     np.testing.assert_array_equal(kept.geom_size[colliding], stripped.geom_size)
 
 
-@pytest.mark.parametrize("name", ["drawer-open-v3", "drawer-close-v3", "door-open-v3", "soccer-v3"])
-def test_metaworld_natively_on_our_colliders_tracks_its_hand(name):
-    """MetaWorld's env on our physics model (native MuJoCo, no MJX): 50 random actions keep the hand within
-    5 mm of MetaWorld's own. Catches missing colliders (drawer-close without its front panel: 5.9 mm)."""
+def _native_hand_errors(name: str, episodes: int, margin_shells: bool) -> np.ndarray:
+    """Per-episode max hand distance (m): MetaWorld's env vs the same env on our physics model, natively,
+    under 50 shared uniform random actions (the check CLI's seeds)."""
     from robocot_jax.envs.tasks import TASKS
 
     ref = reference.reference_env(name)
-    ours = reference.on_physics_model(reference.reference_env(name), TASKS[name].scene)
-    actions = np.random.default_rng(0).uniform(-1, 1, size=(4, 50, 4)).astype(np.float32)
-    for vec, episode in zip(reference.rand_vecs(ref, 4, seed=0), actions):
+    ours = reference.on_physics_model(reference.reference_env(name), TASKS[name].scene, margin_shells)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(episodes, 50, 4)).astype(np.float32)
+    errors = []
+    for vec, episode in zip(reference.rand_vecs(ref, episodes, seed=0), actions):
         hands = [(reference.reset_reference(ref, vec)[:3], reference.reset_reference(ours, vec)[:3])]
         hands += [(ref.step(a)[0][:3], ours.step(a)[0][:3]) for a in episode]
-        error = max(np.linalg.norm(a - b) for a, b in hands)
-        assert error <= 5e-3, f"{name}: hand {error * 1000:.1f} mm off MetaWorld's natively"
+        errors.append(max(np.linalg.norm(a - b) for a, b in hands))
+    return np.array(errors)
+
+
+@pytest.mark.parametrize("name", ["drawer-open-v3", "drawer-close-v3", "door-open-v3", "soccer-v3"])
+def test_metaworld_natively_on_our_colliders_tracks_its_hand(name):
+    """MetaWorld's env on our physics model (MJX's colliders, native MuJoCo, no MJX): 50 random actions keep
+    the hand within 5 mm of MetaWorld's own. Catches missing colliders (drawer-close without its front panel:
+    5.9 mm)."""
+    error = _native_hand_errors(name, 4, margin_shells=True).max()
+    assert error <= 5e-3, f"{name}: hand {error * 1000:.1f} mm off MetaWorld's natively"
+
+
+@pytest.mark.parametrize("name", ["drawer-open-v3", "drawer-close-v3"])
+def test_native_backend_model_tracks_metaworld_hand_over_the_check_episodes(name):
+    """The `native` backend's model (boxes at MetaWorld's size; C MuJoCo applies the fingers' margin): all 20
+    episodes of the check CLI within 5 mm. With MJX's square 1 mm shells, fingers resting on drawer-close's
+    front-panel edge slide off at other times than MetaWorld's (60.6 mm in one of the 20)."""
+    errors = _native_hand_errors(name, 20, margin_shells=False)
+    assert errors.max() <= 5e-3, f"{name}: hand {errors.max() * 1000:.1f} mm off MetaWorld's (per episode, mm: " \
+        f"{np.round(errors * 1000, 2).tolist()})"
 
 
 def test_disk_cache_round_trip(tmp_path, monkeypatch):

@@ -71,7 +71,7 @@ class MetaWorldEnv:
             raise ValueError(f"episode_length {config.episode_length} exceeds {task.name}'s max_path_length "
                              f"{task.max_path_length}")
         self.task, self.config = task, config
-        self.mj_model = scene.physics_model(task.scene, margin_shells=config.backend != "native")
+        self.mj_model = scene.physics_model(task.scene, margin_shells=physics.needs_margin_shells(config.backend))
         self.visual_model = scene.visual_model(task.scene)
         self.mjx_model = physics.put_model(self.mj_model, config.backend)
         self._data0 = physics.make_data(self.mj_model, config.backend)

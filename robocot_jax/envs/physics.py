@@ -30,6 +30,15 @@ def resolve_backend(backend: str) -> str:
     return "native" if jax.default_backend() == "cpu" else "jax"
 
 
+def needs_margin_shells(backend: str) -> bool:
+    """Whether `backend` needs the scene's `inflate` boxes grown into margin shells (`scene.build_physics_model`).
+
+    MJX's box-box test ignores margins, so `jax` needs them; C MuJoCo (`native`) applies margins itself. `warp`
+    keeps them until its contacts are checked without (it has not run on a GPU here yet).
+    """
+    return check_backend(backend) != "native"
+
+
 def put_model(mj_model: mujoco.MjModel, backend: str = "jax") -> mjx.Model:
     """Copy a compiled MjModel onto the default device as an mjx.Model."""
     if check_backend(backend) == "warp":

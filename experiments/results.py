@@ -8,13 +8,19 @@ Each train invocation the sweep makes appends one line to `sweep_attempts.jsonl`
 (start time, seconds, exit code, mode, encoder provenance); wall time = the sum of its seconds.
 The table has one row per (run, seed, eval frame); a run with no eval rows yet has one row per seed with
 an empty frame and its status, so missing runs stay visible.
+
+Runs made by `robocot_jax.train` itself (not by a sweep: one seed per program, resumed by hand) go into the same
+table from their `config.json`: `python -m experiments.results RUN_DIR [RUN_DIR ...] --sweep NAME --out CSV`
+(wall time is left empty: only the sweep records it).
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import importlib
 import json
+import sys
 from pathlib import Path
 
 ATTEMPTS = "sweep_attempts.jsonl"
@@ -143,3 +149,53 @@ def read_table(path: str | Path) -> list[dict]:
         row["is_final"] = row["is_final"] == "True"
         row["self_imitation"] = row["self_imitation"] == "True"
     return rows
+
+
+def run_dir_spec(run_dir: str | Path, sweep: str, variant: str = "run"):
+    """A `RunSpec` for a folder written by `robocot_jax.train` directly, read from its `config.json`."""
+    from experiments.spec import RunSpec
+    from robocot_jax.config import load_json
+
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        raise ValueError(f"{str(run_dir)!r} is not a train run folder: it has no config.json")
+    cfg = load_json(path)
+    return RunSpec(sweep=sweep, task=cfg.task, method=cfg.method, variant=variant, overrides={}, seeds=cfg.seeds,
+                   run_dir=Path(run_dir), config=cfg)
+
+
+def run_dir_specs(run_dirs, sweep: str, variant: str = "run") -> list:
+    """`run_dir_spec` of each folder; refuses two folders with the same (task, method, variant, seed), which the
+    report would average as if they were different seeds."""
+    specs, owner = [], {}
+    for run_dir in run_dirs:
+        spec = run_dir_spec(run_dir, sweep, variant)
+        for seed in spec.seeds:
+            key = (spec.task, spec.method, spec.variant, seed)
+            if key in owner:
+                raise ValueError(f"{str(run_dir)!r} and {str(owner[key])!r} both ran {spec.task} {spec.method} "
+                                 f"seed {seed}; give one table one run per seed")
+            owner[key] = run_dir
+        specs.append(spec)
+    return specs
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.results",
+                                     description="results table (CSV) of train run folders not made by a sweep")
+    parser.add_argument("run_dirs", nargs="+", help="folders written by `python -m robocot_jax.train --out`")
+    parser.add_argument("--sweep", required=True, help="name of the table's sweep column (the report's heading)")
+    parser.add_argument("--variant", default="run", help="variant column of every row (default: run)")
+    parser.add_argument("--out", required=True, help="CSV to write, for `python -m experiments.report`")
+    args = parser.parse_args(argv)
+    try:
+        specs = run_dir_specs(args.run_dirs, args.sweep, args.variant)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {write_table(specs, Path(args.out))} ({len(specs)} run folder(s))")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

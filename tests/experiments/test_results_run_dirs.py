@@ -1,0 +1,50 @@
+"""Loose train run folders (not made by a sweep) -> the sweep's results table -> the report."""
+
+import dataclasses
+import json
+
+import pytest
+
+from experiments import report, results
+from robocot_jax.config import TrainConfig, save_json
+
+
+def _run_dir(root, name, method, seed, successes):
+    run = root / name
+    run.mkdir()
+    cfg = dataclasses.replace(TrainConfig(), task="button-press-topdown-v3", method=method, seeds=(seed,),
+                              frames=40, out=str(run))
+    save_json(cfg, run / "config.json")
+    rows = [{"frame": 20 * i, "seed": seed, "success_rate": s, "return": 1.0} for i, s in enumerate(successes)]
+    (run / "eval.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return run
+
+
+def test_run_dirs_table_feeds_the_report(tmp_path):
+    dirs = [_run_dir(tmp_path, "rc0", "robocot", 0, [0.0, 0.2]),
+            _run_dir(tmp_path, "or0", "oracle", 0, [0.0, 0.4, 0.6]),
+            _run_dir(tmp_path, "or1", "oracle", 1, [0.0, 0.8, 1.0])]
+    out = tmp_path / "table.csv"
+    assert results.main([str(d) for d in dirs] + ["--sweep", "loose", "--out", str(out)]) == 0
+    rows = results.read_table(out)
+    assert {(r["method"], r["seed"]) for r in rows} == {("robocot", 0), ("oracle", 0), ("oracle", 1)}
+    status = {r["method"]: r["status"] for r in rows}
+    assert status == {"robocot": "partial", "oracle": "finished"}  # robocot stopped at 20 of 40 frames
+    assert all(r["wall_s"] is None and r["task"] == "button-press-topdown-v3" for r in rows)
+    assert report.main([str(out), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    line = next(x for x in text.splitlines() if x.startswith("| button-press-topdown-v3"))
+    # compared at the last frame every run reached (20): oracle 0.4 and 0.8 -> 60 ± 20 %, robocot 20 %
+    assert "60 ± 20" in line and "20 ± 0" in line
+    assert (tmp_path / "rep" / "curves_loose.png").stat().st_size > 0
+
+
+def test_run_dirs_refuse_a_seed_twice_and_a_folder_without_config(tmp_path, capsys):
+    a = _run_dir(tmp_path, "a", "oracle", 0, [0.0])
+    b = _run_dir(tmp_path, "b", "oracle", 0, [0.5])
+    with pytest.raises(ValueError, match="both ran button-press-topdown-v3 oracle seed 0"):
+        results.run_dir_specs([a, b], "loose")
+    (tmp_path / "empty").mkdir()
+    assert results.main([str(tmp_path / "empty"), "--sweep", "x", "--out", str(tmp_path / "t.csv")]) == 2
+    assert "has no config.json" in capsys.readouterr().err
+    assert not (tmp_path / "t.csv").exists()

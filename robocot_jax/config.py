@@ -122,6 +122,8 @@ def validate(cfg: TrainConfig) -> TrainConfig:
         (0 < cfg.agent.critic_tau <= 1, f"agent.critic_tau must be in (0, 1]; got {cfg.agent.critic_tau}"),
         (cfg.agent.frame_stack >= 1, f"agent.frame_stack must be >= 1; got {cfg.agent.frame_stack}"),
         (cfg.eval_episodes >= 1, f"eval_episodes must be >= 1; got {cfg.eval_episodes}"),
+        (cfg.eval_every_frames >= 1, f"eval_every_frames must be >= 1; got {cfg.eval_every_frames}"),
+        (cfg.checkpoint_every_frames >= 1, f"checkpoint_every_frames must be >= 1; got {cfg.checkpoint_every_frames}"),
         (cfg.eval_envs >= 0 and (cfg.eval_envs == 0 or cfg.eval_episodes % cfg.eval_envs == 0),
          f"eval_envs must be 0 (all at once) or divide eval_episodes={cfg.eval_episodes}; got {cfg.eval_envs}"),
         (cfg.render_shadow_size >= 0, f"render_shadow_size must be >= 0 (0: the scene's own); got {cfg.render_shadow_size}"),

@@ -78,6 +78,17 @@ def test_resume_after_sigkill_matches_uninterrupted(uninterrupted, tmp_path):
     assert [r["event"] for r in _rows(out / "environment.jsonl")] == ["start", "resume"]  # nothing written is lost
 
 
+def test_a_run_ended_short_keeps_the_eval_and_checkpoint_schedule_for_resume(tmp_path):
+    out = tmp_path / "short"
+    short = [a if a != "2400" else "1000" for a in TINY] + ["--video", "false", "--keep_checkpoints", "20"]
+    assert train.main(short + ["--out", str(out)]) == 0
+    assert train.main(["--resume", str(out), "--frames", "2400"]) == 0
+    # 1000: the short run's last eval and checkpoint; after it, every 400 frames as if it had not ended
+    assert sorted({r["frame"] for r in _rows(out / "eval.jsonl")}) == [0, 400, 800, 1000, 1200, 1600, 2000, 2400]
+    ckpts = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
+    assert ckpts == [400, 800, 1000, 1200, 1600, 2000, 2400]
+
+
 def test_nan_stops_with_step_seed_and_checkpoint(tmp_path, capsys):
     out = tmp_path / "nan"
     args = [a if a != "2400" else "400" for a in TINY] + ["--agent.lr", "nan", "--out", str(out), "--video", "false"]
@@ -98,6 +109,7 @@ def test_config_flags_and_errors(capsys):
     for bad, message in [(["--seeds", "a,b"], "--seeds"), (["--agent.nstep", "x"], "--agent.nstep must be int"),
                          (["--agent.stddev_schedule", "cos(1)"], "stddev_schedule"), (["--video", "maybe"], "true or false"),
                          (["--render_backend", "madrona"], "render_backend must be one of"),
-                         (["--native_threads", "-1"], "native_threads must be >= 0")]:
+                         (["--native_threads", "-1"], "native_threads must be >= 0"),
+                         (["--eval_every_frames", "0"], "eval_every_frames must be >= 1")]:
         with pytest.raises(ValueError, match=message):
             train.parse_args(bad)

@@ -97,6 +97,14 @@ def collect_episode(programs: Programs, ts, random: bool, rewarder, judge, rende
     return ts, traj, rewards, judged
 
 
+def next_point(scheduled: int, frames: int, every: int) -> int:
+    """The first point of the `every`-frame schedule after `frames`: an eval or checkpoint made only because a run
+    ended (at a `--frames` short of `scheduled`) leaves the schedule where it was for a later `--resume`."""
+    while scheduled <= frames:
+        scheduled += every
+    return scheduled
+
+
 def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
     programs = build_programs(cfg)
     seeds = np.array(cfg.seeds)
@@ -158,7 +166,7 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
     start, start_frames = time.time(), counters["frames"]
     if counters["frames"] >= counters["next_eval"]:
         eval_success = evaluate()
-        counters["next_eval"] += cfg.eval_every_frames
+        counters["next_eval"] = next_point(counters["next_eval"], counters["frames"], cfg.eval_every_frames)
     while counters["frames"] < cfg.frames:
         step = int(parallel.local(ts.agent_step)[0])
         ts, traj, rewards, judged = collect_episode(programs, ts, counters["frames"] < cfg.seed_frames, rewarder,
@@ -181,9 +189,9 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
             train_log.write({**row, "frames_per_s": fps})
         if counters["frames"] >= counters["next_eval"] or counters["frames"] >= cfg.frames:
             eval_success = evaluate()
-            counters["next_eval"] += cfg.eval_every_frames
+            counters["next_eval"] = next_point(counters["next_eval"], counters["frames"], cfg.eval_every_frames)
         if counters["frames"] >= counters["next_ckpt"] or counters["frames"] >= cfg.frames:
-            counters["next_ckpt"] += cfg.checkpoint_every_frames
+            counters["next_ckpt"] = next_point(counters["next_ckpt"], counters["frames"], cfg.checkpoint_every_frames)
             save()
         bar.update(frames_per_iter)
         bar.set_postfix(fps=f"{fps:.0f}", eval_success=f"{eval_success:.2f}")

@@ -1,0 +1,117 @@
+"""Episode reward of scripted behaviours and of a trained policy's eval video under the RoboCoT reward.
+
+    python -m experiments.reward_of_behaviours --task button-press-topdown-v3 \
+        --video runs/NAME/videos/eval_00061000.gif [--episodes 2] [--steps 500] [--camera corner2] [--json]
+
+Why: `encoders.evaluate` asks whether the reward tells expert windows from failure windows; a policy trained on
+the reward can still settle where the reward is higher than where it started but lower than the expert's.  This
+scores whole episodes the way the trainer does (`RewardConfig` windows, eq. 3 through `rewards.make`), at the
+trainer's camera and the encoder's resolution, for: the scripted expert, `hover` (above the object), `random`
+(smoothed random actions, like the trainer's seed frames) and `still` (zero action: the hand stays where reset put
+it), plus the frames of a trained policy's eval video (`train --video true` writes them at `--render_size`).
+Each episode is cut to the shortest one's frame count so that sums compare.  Rollouts: MetaWorld's own env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+
+KINDS = ("expert", "hover", "random", "still")
+
+
+def video_frames(path: str) -> np.ndarray:
+    """uint8 [T, H, W, 3] of a GIF/MP4 written by the trainer."""
+    from PIL import Image, ImageSequence
+
+    with Image.open(path) as im:
+        return np.stack([np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)])
+
+
+def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: int, seed: int) -> dict:
+    """kind -> list of `corpus_rollout.Episode` (MetaWorld env, one frame per 2 env steps = the action repeat)."""
+    from robocot_jax.encoders.corpus_rollout import make_policy, make_source, rollout
+
+    source = make_source("metaworld", task, size, camera)
+    out = {}
+    try:
+        for k, kind in enumerate(KINDS):
+            out[kind] = []
+            for rep in range(episodes):
+                s = seed + 100 * k + rep
+                policy = (lambda obs: np.zeros(4)) if kind == "still" else make_policy(kind, task,
+                                                                                      np.random.default_rng(s))
+                out[kind].append(rollout(source, policy, seed=s, steps=steps, frame_every=2))
+    finally:
+        source.close()
+    return out
+
+
+def robocot_episode_rewards(task: str, frames: np.ndarray, encoder, params) -> np.ndarray:
+    """Sum over steps of the trainer's RoboCoT reward (planner prompts, default `RewardConfig`), `[N, T, H, W, 3]`
+    -> `[N]`."""
+    from robocot_jax.planner.library import get_prompts
+    from robocot_jax.rewards.config import RewardConfig
+    from robocot_jax.rewards.make import compute_rewards
+    from robocot_jax.rewards.prompts import embed_prompts
+
+    prompts = get_prompts(task)
+    emb = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
+    n, t = frames.shape[:2]
+    rewards = compute_rewards(RewardConfig(method="robocot"), encoder, params, emb, jnp.asarray(frames),
+                              jnp.zeros((n, t)), jnp.ones((n, t), bool))
+    return np.asarray(rewards).sum(axis=1)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.reward_of_behaviours",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--task", default="button-press-topdown-v3")
+    parser.add_argument("--video", action="append", default=[], help="a trained policy's eval video (repeatable)")
+    parser.add_argument("--episodes", type=int, default=2, help="episodes per scripted kind")
+    parser.add_argument("--steps", type=int, default=500, help="env steps per scripted episode (MetaWorld's 500)")
+    parser.add_argument("--camera", default="corner2", help="the trainer renders corner2")
+    parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or args.steps < 2:
+        print(f"error: need --episodes >= 1 and --steps >= 2; got {args.episodes}, {args.steps}", file=sys.stderr)
+        return 2
+    from robocot_jax.encoders.evaluate import resolve_encoder
+    from robocot_jax.utils.jax_setup import setup_rendering
+
+    setup_rendering()
+    encoder, params, folder = resolve_encoder("default")  # the trainer's default reward encoder
+    size = int(json.loads((folder / "config.json").read_text())["config"]["image_size"])
+    eps = behaviour_episodes(args.task, size, args.camera, args.episodes, args.steps, args.seed)
+    names = [f"{kind}{i}" for kind in KINDS for i in range(args.episodes)]
+    clips = [e.frames for kind in KINDS for e in eps[kind]]
+    success = [float(e.success[-1]) for kind in KINDS for e in eps[kind]]
+    for path in args.video:
+        frames = video_frames(path)
+        if frames.shape[1:3] != clips[0].shape[1:3]:
+            print(f"error: {path} has {frames.shape[1:3]} frames; the episodes here have {clips[0].shape[1:3]} "
+                  "(train with --render_size equal to the encoder's)", file=sys.stderr)
+            return 2
+        names.append(path)
+        clips.append(frames)
+        success.append(None)
+    t = min(len(c) for c in clips)
+    sums = robocot_episode_rewards(args.task, np.stack([c[:t] for c in clips]), encoder, params)
+    rows = [{"episode": n, "frames": t, "robocot_reward_sum": round(float(s), 2), "metaworld_success": ok}
+            for n, s, ok in zip(names, sums, success)]
+    report = {"task": args.task, "camera": args.camera, "size": size, "encoder": str(folder), "rows": rows}
+    if args.json:
+        print(json.dumps(report))
+    else:
+        for r in rows:
+            print(f"{r['episode']:40s} robocot sum {r['robocot_reward_sum']:8.2f}  success {r['metaworld_success']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -115,7 +115,7 @@ def setup_table(rows: list[dict], labels: list[str]) -> list[str]:
         walls = [r["wall_s"] for r in runs if r["wall_s"] is not None]
         lines.append(f"| {lab} | {pick('encoder')} | {pick('encoder_weights')} | {pick('judge')} | {pick('obs')} | "
                      f"{pick('self_imitation')} | {done} | {sum(r['status'] == 'finished' for r in runs)}/{len(runs)} | "
-                     f"{sum(walls):.0f} |")
+                     f"{f'{sum(walls):.0f}' if walls else 'not recorded'} |")  # runs made outside a sweep
     return lines
 
 

@@ -18,16 +18,17 @@ import argparse
 import json
 import sys
 
-import jax.numpy as jnp
 import numpy as np
 
 KINDS = ("expert", "hover", "random", "still")
 
 
 def video_frames(path: str) -> np.ndarray:
-    """uint8 [T, H, W, 3] of a GIF/MP4 written by the trainer."""
+    """uint8 [T, H, W, 3] of a GIF written by the trainer (`write_video` writes GIF where ffmpeg is absent)."""
     from PIL import Image, ImageSequence
 
+    if not path.lower().endswith(".gif"):
+        raise ValueError(f"--video must be a .gif (PIL reads no MP4); got {path!r}")
     with Image.open(path) as im:
         return np.stack([np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)])
 
@@ -52,19 +53,13 @@ def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: 
 
 
 def robocot_episode_rewards(task: str, frames: np.ndarray, encoder, params) -> np.ndarray:
-    """Sum over steps of the trainer's RoboCoT reward (planner prompts, default `RewardConfig`), `[N, T, H, W, 3]`
-    -> `[N]`."""
-    from robocot_jax.planner.library import get_prompts
+    """Sum over steps of the trainer's RoboCoT reward (planner prompts, the trainer's default windows),
+    `[N, T, H, W, 3]` -> `[N]`."""
+    from robocot_jax.encoders.evaluate import score_frames
     from robocot_jax.rewards.config import RewardConfig
-    from robocot_jax.rewards.make import compute_rewards
-    from robocot_jax.rewards.prompts import embed_prompts
 
-    prompts = get_prompts(task)
-    emb = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
-    n, t = frames.shape[:2]
-    rewards = compute_rewards(RewardConfig(method="robocot"), encoder, params, emb, jnp.asarray(frames),
-                              jnp.zeros((n, t)), jnp.ones((n, t), bool))
-    return np.asarray(rewards).sum(axis=1)
+    windows = RewardConfig()
+    return score_frames(encoder, params, task, frames, windows.window, windows.stride)["robocot"].sum(axis=1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,25 +76,25 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.steps < 2:
         print(f"error: need --episodes >= 1 and --steps >= 2; got {args.episodes}, {args.steps}", file=sys.stderr)
         return 2
-    from robocot_jax.encoders.evaluate import resolve_encoder
+    from robocot_jax.encoders.evaluate import encoder_image_size, resolve_encoder
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
     encoder, params, folder = resolve_encoder("default")  # the trainer's default reward encoder
-    size = int(json.loads((folder / "config.json").read_text())["config"]["image_size"])
+    size = encoder_image_size(folder)
+    try:  # the videos first: a bad one fails before the rollouts
+        videos = [video_frames(path) for path in args.video]
+        for path, frames in zip(args.video, videos):
+            if frames.shape[1:3] != (size, size):
+                raise ValueError(f"{path} has {frames.shape[1:3]} frames; the encoder takes {(size, size)} "
+                                 "(train with --render_size equal to the encoder's)")
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     eps = behaviour_episodes(args.task, size, args.camera, args.episodes, args.steps, args.seed)
-    names = [f"{kind}{i}" for kind in KINDS for i in range(args.episodes)]
-    clips = [e.frames for kind in KINDS for e in eps[kind]]
-    success = [float(e.success[-1]) for kind in KINDS for e in eps[kind]]
-    for path in args.video:
-        frames = video_frames(path)
-        if frames.shape[1:3] != clips[0].shape[1:3]:
-            print(f"error: {path} has {frames.shape[1:3]} frames; the episodes here have {clips[0].shape[1:3]} "
-                  "(train with --render_size equal to the encoder's)", file=sys.stderr)
-            return 2
-        names.append(path)
-        clips.append(frames)
-        success.append(None)
+    names = [f"{kind}{i}" for kind in KINDS for i in range(args.episodes)] + list(args.video)
+    clips = [e.frames for kind in KINDS for e in eps[kind]] + videos
+    success = [float(e.success[-1]) for kind in KINDS for e in eps[kind]] + [None] * len(videos)
     t = min(len(c) for c in clips)
     sums = robocot_episode_rewards(args.task, np.stack([c[:t] for c in clips]), encoder, params)
     rows = [{"episode": n, "frames": t, "robocot_reward_sum": round(float(s), 2), "metaworld_success": ok}

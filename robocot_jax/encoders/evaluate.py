@@ -104,14 +104,19 @@ def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = N
 
 def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg: EvalConfig) -> dict[str, np.ndarray]:
     """Per-step scores `[N, T]` of each method (every step carries its window's score)."""
+    return score_frames(encoder, params, task, np.stack([e.frames for e in episodes]), cfg.window, cfg.stride)
+
+
+def score_frames(encoder, params, task: str, frames: np.ndarray, window: int, stride: int) -> dict[str, np.ndarray]:
+    """`score_episodes` on frames uint8 `[N, T, H, W, 3]` (the planner library's prompts for `task`)."""
     from robocot_jax.planner.library import get_prompts
     from robocot_jax.rewards.prompts import embed_prompts
 
     prompts = get_prompts(task)
     emb = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
     goal = encoder.encode_text(params, jnp.asarray(encoder.tokenize([prompts.success])))
-    frames = jnp.asarray(np.stack([e.frames for e in episodes]))
-    return {k: np.asarray(v) for k, v in _scorer(encoder, cfg.window, cfg.stride)(params, emb, goal, frames).items()}
+    scores = _scorer(encoder, window, stride)(params, emb, goal, jnp.asarray(frames))
+    return {k: np.asarray(v) for k, v in scores.items()}
 
 
 @functools.lru_cache(maxsize=8)
@@ -189,10 +194,15 @@ def resolve_encoder(spec: str):
     return encoder, params, folder
 
 
+def encoder_image_size(folder: Path) -> int:
+    """The frame side the checkpoint in `folder` was trained at (its config.json; 64 if it names none)."""
+    return int(json.loads((Path(folder) / "config.json").read_text())["config"].get("image_size", 64))
+
+
 def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: int = 1,
         cache: str | None = None) -> dict[str, Any]:
     encoder, params, folder = resolve_encoder(encoder_spec)
-    size = int(json.loads((folder / "config.json").read_text())["config"].get("image_size", 64))
+    size = encoder_image_size(folder)
     jobs = [(task, size, cfg, cache) for task in tasks]
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs))) as pool:

@@ -16,17 +16,19 @@ python3 -m pip install -q --no-deps --no-index wheels/*.whl 2>&1 | tail -2
 export MUJOCO_GL=egl PYOPENGL_PLATFORM=egl PYTHONUNBUFFERED=1 PYTHONPATH="$PWD:${PYTHONPATH:-}"
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true"
 export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
-# warp-lang travels in two parts (wheels_warp/a: rest.tar.xz = the wheel's files but its two shared libraries, and
-# warp_so_xz_00; wheels_warp/b: warp_so_xz_01; together the xz of warp/bin/warp.so), one part per call, gathered
-# in /tmp/warp_parts while the machine stays warm; once both are there, unpack into /tmp/warp_site.  warp-clang.so
-# (warp's CPU-kernel compiler, 66 MB) is left out: on the GPU machine warp compiles for CUDA only.
+# warp-lang travels in three parts, one per call, gathered in /tmp/warp_parts while the machine stays warm:
+# wheels_warp/a: rest.tar.xz (the wheel's files but its two shared libraries); wheels_warp/b: warp_so_xz_00 and
+# _01; wheels_warp/c: warp_so_xz_02 and warp_so.sha256 (together the parts are the xz of warp/bin/warp.so).  Once
+# the checksums of all parts pass, unpack into /tmp/warp_site.  warp-clang.so (warp's CPU-kernel compiler, 66 MB) is
+# left out: on the GPU machine warp compiles for CUDA only.
 #   make them here: unzip the wheel; xz -9 warp/bin/warp.so; tar cf - warp warp_lang-*.dist-info (both .so removed)
-#   | xz > rest.tar.xz; split warp.so.xz at 4.5 MiB (`head -c 4718592` /
-#   `tail -c +4718593`): each call then carries < 64 MiB (1: wheels 55.7 MB, .gl, rest 3.6 MB, part 00 and the
-#   tree; 2: part 01, 63.8 MB, and the tree)
+#   | xz > rest.tar.xz; split warp.so.xz at 31,750,000 and 63,500,000 bytes (`head -c` / `tail -c +N`) and
+#   sha256sum the three parts into warp_so.sha256: each call then carries < 64 MiB with the 3.3 MB tree (1: wheels
+#   55.7 MB, .gl, a; 2: b, 63.5 MB; 3: c, 5.1 MB)
 mkdir -p /tmp/warp_parts
 for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
-if [ -f /tmp/warp_parts/warp_so_xz_01 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ]; then
+if [ -f /tmp/warp_parts/warp_so.sha256 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ] \
+    && (cd /tmp/warp_parts && sha256sum --quiet -c warp_so.sha256); then
   mkdir -p /tmp/warp_site && tar xJf /tmp/warp_parts/rest.tar.xz -C /tmp/warp_site \
     && cat /tmp/warp_parts/warp_so_xz_0* | xz -d > /tmp/warp_site/warp/bin/warp.so
 fi

@@ -78,7 +78,11 @@ class TrainConfig:
     success_bonus: float = 100.0  # added to the last reward of a judged-successful episode
     render_size: int = 224  # frames rendered for the reward model (pixel obs use agent.image_size)
     render_backend: str = "renderer"  # robocot_jax.envs.render_backends: renderer | multiprocess | warp
-    render_shadow_size: int = 0  # shadow map side for the MuJoCo renderer (0: the scene's 4096; see RenderOptions)
+    # MuJoCo's shadows and reflections in the frames the reward, the success judge, pixel observations and eval
+    # videos see.  Off by default: the default encoder's corpus was rendered with both off (MetaWorldSource), so
+    # frames with them on are out of its training distribution (and OSMesa draws them ~4x slower at 64 px).
+    render_shadows: bool = False
+    render_shadow_size: int = 0  # shadow map side when render_shadows (0: the scene's 4096; see RenderOptions)
     encoder: str = "default"  # encoder registry name for the video-text reward
     video: bool = True  # write a video of one eval rollout per eval when rendering is available
     agent: AgentConfig = AgentConfig()
@@ -212,6 +216,12 @@ def save_json(cfg: TrainConfig, path) -> None:
         json.dump(to_dict(cfg), f, indent=2)
 
 
+# Fields added after runs were written, with the value those runs used (their config.json lacks the key): a
+# resumed run keeps rendering as it did.
+ADDED_FIELDS_OLD_VALUES = {"render_shadows": True}
+
+
 def load_json(path) -> TrainConfig:
     with open(path) as f:
-        return validate(from_dict(json.load(f)))
+        data = json.load(f)
+    return validate(from_dict({**ADDED_FIELDS_OLD_VALUES, **data}))

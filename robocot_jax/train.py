@@ -22,7 +22,7 @@ from robocot_jax.utils.provenance import append_environment
 # The embedded no-argument run: RoboCoT on drawer-open-v3, scaled down to finish on a 2-core CPU.  Besides the
 # budget (frames, episode length, evals, checkpoints) it departs from the paper defaults only for CPU time:
 # frames for the reward are rendered at 64 px (the shipped default encoder's input size and the size its
-# corpus was rendered at; 224 px took 0.2-0.3 s per frame with OSMesa here) with a 1024² shadow map, eval runs
+# corpus was rendered at; 224 px took 0.2-0.3 s per frame with OSMesa here), eval runs
 # one env at a time (reusing the collect compile), and the agent's MLPs are 256 wide with batches of 128
 # (paper: 1024 and 256).  `describe_short_run` prints every difference.
 SHORT_RUN = TrainConfig(
@@ -38,7 +38,6 @@ SHORT_RUN = TrainConfig(
     eval_envs=1,  # = envs_per_seed: evaluation reuses the collect program's compile (~2-5 min on this CPU)
     checkpoint_every_frames=3_000,
     render_size=64,
-    render_shadow_size=1024,  # OSMesa: 61 vs 108 ms per 64 px frame, mean pixel difference 0.07 of 255
     agent=dataclasses.replace(TrainConfig().agent, hidden_dim=256, batch_size=128, bc_batch_size=128),
     out="runs/short_default",
 )

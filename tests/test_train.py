@@ -113,3 +113,13 @@ def test_config_flags_and_errors(capsys):
                          (["--eval_every_frames", "0"], "eval_every_frames must be >= 1")]:
         with pytest.raises(ValueError, match=message):
             train.parse_args(bad)
+
+
+def test_a_config_written_before_render_shadows_resumes_with_shadows(tmp_path):
+    """Runs made before `render_shadows` existed rendered with MuJoCo's shadows on; resuming one keeps them."""
+    data = config.to_dict(config.TrainConfig())
+    assert data.pop("render_shadows") is False  # the default now: the default encoder's corpus has none
+    (tmp_path / "config.json").write_text(json.dumps(data))
+    assert config.load_json(tmp_path / "config.json").render_shadows is True
+    (tmp_path / "config.json").write_text(json.dumps({**data, "render_shadows": False}))
+    assert config.load_json(tmp_path / "config.json").render_shadows is False

@@ -54,9 +54,11 @@ def render_state_fn(env) -> Callable:
     return env.sim_state  # qpos, qvel, mocap, reset-time body/site positions (robocot_jax.envs.render)
 
 
-def host_renderer(env, size: int, backend: str = "renderer", shadow_size: int = 0) -> Callable[[Any], np.ndarray]:
+def host_renderer(env, cfg: TrainConfig, size: int | None = None) -> Callable[[Any], np.ndarray]:
     """render_state pytree [*lead, ...] -> uint8 frames [*lead, size, size, 3] on the host (MetaWorld's
-    corner2 camera, upright, via `robocot_jax.envs.render_backends`; shadow_size 0 = the scene's own)."""
+    corner2 camera, upright, via `robocot_jax.envs.render_backends` with cfg's render_backend and shadows;
+    size None = cfg.render_size)."""
+    size = cfg.render_size if size is None else size
     if hasattr(env, "render"):
         fn = jax.jit(lambda data: env.render(data, size))
 
@@ -68,7 +70,9 @@ def host_renderer(env, size: int, backend: str = "renderer", shadow_size: int = 
         return render_fake
     from robocot_jax.envs.render_backends import RenderOptions, renderer_for_env
 
-    renderer = renderer_for_env(env, backend, size=(size, size), options=RenderOptions(shadow_size=shadow_size))
+    options = RenderOptions(shadows=cfg.render_shadows, reflections=cfg.render_shadows,
+                            shadow_size=cfg.render_shadow_size)
+    renderer = renderer_for_env(env, cfg.render_backend, size=(size, size), options=options)
     return lambda render_state: renderer.render(jax.tree.map(np.asarray, render_state))
 
 
@@ -80,7 +84,7 @@ def observe_fn(cfg: TrainConfig, env) -> Callable:
     size = cfg.agent.image_size
     if hasattr(env, "render"):
         return lambda state: env.render(state.data, size)
-    render_host = host_renderer(env, size, cfg.render_backend, cfg.render_shadow_size)
+    render_host = host_renderer(env, cfg, size)
 
     def observe(state):
         sim = env.sim_state(state)

@@ -122,8 +122,7 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
         print(f"resumed {out} at frame {counters['frames']}")
     rewarder, reward_encoder, reward_desc = adapters.make_rewarder(cfg, programs.env)
     judge = adapters.make_success_judge(cfg, reward_encoder)
-    renderer = adapters.host_renderer(programs.env, cfg.render_size, cfg.render_backend, cfg.render_shadow_size) \
-        if adapters.needs_frames(cfg) else None
+    renderer = adapters.host_renderer(programs.env, cfg) if adapters.needs_frames(cfg) else None
     frames_per_iter = cfg.envs_per_seed * programs.episode_len * cfg.action_repeat
     print(f"task {cfg.task} | reward {reward_desc} | obs {cfg.obs} | seeds {list(cfg.seeds)} | "
           f"{cfg.frames} frames = {frames_per_iter} per iteration ({cfg.envs_per_seed} env(s)/seed x "
@@ -152,8 +151,7 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
         if cfg.video:
             try:
                 if "video" not in renderers:  # the reward's renderer draws the same frames when there is one
-                    renderers["video"] = renderer or adapters.host_renderer(
-                        programs.env, cfg.render_size, cfg.render_backend, cfg.render_shadow_size)
+                    renderers["video"] = renderer or adapters.host_renderer(programs.env, cfg)
                 first = jax.tree.map(lambda x: x[0, 0], parallel.local(traj.render_state))  # seed 0, episode 0
                 write_video(out / "videos" / f"eval_{counters['frames']:08d}", renderers["video"](first))
             except (ImportError, RuntimeError) as err:

@@ -77,8 +77,7 @@ def measure(cfg: TrainConfig, iters: int, seed_mesh=None) -> dict:
     ts = jax.jit(programs.over_seeds(programs.init_seed))(programs.seed_mesh.put(np.array(cfg.seeds)))
     rewarder, reward_encoder, _ = adapters.make_rewarder(cfg, programs.env)
     judge = adapters.make_success_judge(cfg, reward_encoder)
-    renderer = adapters.host_renderer(programs.env, cfg.render_size, cfg.render_backend, cfg.render_shadow_size) \
-        if adapters.needs_frames(cfg) else None
+    renderer = adapters.host_renderer(programs.env, cfg) if adapters.needs_frames(cfg) else None
     timings: dict = {}
     for i in range(iters + 1):  # the first iteration compiles and is not counted
         if i == 1:

@@ -33,11 +33,12 @@ def video_frames(path: str) -> np.ndarray:
         return np.stack([np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)])
 
 
-def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: int, seed: int) -> dict:
+def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: int, seed: int,
+                       shadows: bool = False) -> dict:
     """kind -> list of `corpus_rollout.Episode` (MetaWorld env, one frame per 2 env steps = the action repeat)."""
     from robocot_jax.encoders.corpus_rollout import make_policy, make_source, rollout
 
-    source = make_source("metaworld", task, size, camera)
+    source = make_source("metaworld", task, size, camera, shadows=shadows)
     out = {}
     try:
         for k, kind in enumerate(KINDS):
@@ -71,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=500, help="env steps per scripted episode (MetaWorld's 500)")
     parser.add_argument("--camera", default="corner2", help="the trainer renders corner2")
     parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--shadows", action="store_true", help="render the scripted episodes with MuJoCo's shadows "
+                        "and reflections on (the trainer's frames before `render_shadows` defaulted to off)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 2:
@@ -91,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    eps = behaviour_episodes(args.task, size, args.camera, args.episodes, args.steps, args.seed)
+    eps = behaviour_episodes(args.task, size, args.camera, args.episodes, args.steps, args.seed, args.shadows)
     names = [f"{kind}{i}" for kind in KINDS for i in range(args.episodes)] + list(args.video)
     clips = [e.frames for kind in KINDS for e in eps[kind]] + videos
     success = [float(e.success[-1]) for kind in KINDS for e in eps[kind]] + [None] * len(videos)
@@ -99,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     sums = robocot_episode_rewards(args.task, np.stack([c[:t] for c in clips]), encoder, params)
     rows = [{"episode": n, "frames": t, "robocot_reward_sum": round(float(s), 2), "metaworld_success": ok}
             for n, s, ok in zip(names, sums, success)]
-    report = {"task": args.task, "camera": args.camera, "size": size, "encoder": str(folder), "rows": rows}
+    report = {"task": args.task, "camera": args.camera, "size": size, "shadows": args.shadows, "encoder": str(folder),
+              "rows": rows}
     if args.json:
         print(json.dumps(report))
     else:

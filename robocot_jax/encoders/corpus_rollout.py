@@ -137,10 +137,11 @@ class MetaWorldSource:
 SOURCES: dict[str, Callable[..., RolloutSource]] = {"metaworld": MetaWorldSource}
 
 
-def make_source(name: str, task: str, size: int, camera: str, *, render: bool = True) -> RolloutSource:
+def make_source(name: str, task: str, size: int, camera: str, *, render: bool = True,
+                shadows: bool = False) -> RolloutSource:
     if name not in SOURCES:
         raise ValueError(f"rollout source must be one of {sorted(SOURCES)}; got {name!r}")
-    return SOURCES[name](task, size, camera, render=render)
+    return SOURCES[name](task, size, camera, render=render, shadows=shadows)
 
 
 def expert_policy(task: str) -> Any:

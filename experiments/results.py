@@ -11,7 +11,8 @@ an empty frame and its status, so missing runs stay visible.
 
 Runs made by `robocot_jax.train` itself (not by a sweep: one seed per program, resumed by hand) go into the same
 table from their `config.json`: `python -m experiments.results RUN_DIR [RUN_DIR ...] --sweep NAME --out CSV`
-(wall time is left empty: only the sweep records it).
+(wall time is left empty: only the sweep records it).  `RUN_DIR=VARIANT` gives one folder its own variant, so
+two runs of the same seed made differently (e.g. before and after a fix) can share a table as two labels.
 """
 
 from __future__ import annotations
@@ -164,17 +165,30 @@ def run_dir_spec(run_dir: str | Path, sweep: str, variant: str = "run"):
                    run_dir=Path(run_dir), config=cfg)
 
 
+def split_variant(arg: str | Path, default: str) -> tuple[str, str]:
+    """'RUN_DIR=VARIANT' -> (RUN_DIR, VARIANT); a plain folder (or one whose name holds '=') keeps `default`."""
+    text = str(arg)
+    if "=" not in text or Path(text).exists():
+        return text, default
+    run_dir, variant = text.rsplit("=", 1)
+    if not variant:
+        raise ValueError(f"{text!r}: empty variant after '='; write RUN_DIR=VARIANT or just RUN_DIR")
+    return run_dir, variant
+
+
 def run_dir_specs(run_dirs, sweep: str, variant: str = "run") -> list:
-    """`run_dir_spec` of each folder; refuses two folders with the same (task, method, variant, seed), which the
-    report would average as if they were different seeds."""
+    """`run_dir_spec` of each folder (`RUN_DIR=VARIANT` sets that folder's variant); refuses two folders with the
+    same (task, method, variant, seed), which the report would average as if they were different seeds."""
     specs, owner = [], {}
-    for run_dir in run_dirs:
-        spec = run_dir_spec(run_dir, sweep, variant)
+    for arg in run_dirs:
+        run_dir, own_variant = split_variant(arg, variant)
+        spec = run_dir_spec(run_dir, sweep, own_variant)
         for seed in spec.seeds:
             key = (spec.task, spec.method, spec.variant, seed)
             if key in owner:
                 raise ValueError(f"{str(run_dir)!r} and {str(owner[key])!r} both ran {spec.task} {spec.method} "
-                                 f"seed {seed}; give one table one run per seed")
+                                 f"seed {seed}; give one table one run per seed, or tell them apart with "
+                                 f"RUN_DIR=VARIANT")
             owner[key] = run_dir
         specs.append(spec)
     return specs
@@ -183,7 +197,8 @@ def run_dir_specs(run_dirs, sweep: str, variant: str = "run") -> list:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.results",
                                      description="results table (CSV) of train run folders not made by a sweep")
-    parser.add_argument("run_dirs", nargs="+", help="folders written by `python -m robocot_jax.train --out`")
+    parser.add_argument("run_dirs", nargs="+", help="folders written by `python -m robocot_jax.train --out`, each "
+                        "optionally RUN_DIR=VARIANT (that folder's variant column)")
     parser.add_argument("--sweep", required=True, help="name of the table's sweep column (the report's heading)")
     parser.add_argument("--variant", default="run", help="variant column of every row (default: run)")
     parser.add_argument("--out", required=True, help="CSV to write, for `python -m experiments.report`")

@@ -49,3 +49,17 @@ def test_run_dirs_refuse_a_seed_twice_and_a_folder_without_config(tmp_path, caps
     assert results.main([str(tmp_path / "empty"), "--sweep", "x", "--out", str(tmp_path / "t.csv")]) == 2
     assert "has no config.json" in capsys.readouterr().err
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_run_dir_variants_tell_two_runs_of_a_seed_apart(tmp_path):
+    before = _run_dir(tmp_path, "before", "robocot", 0, [0.0, 0.0])
+    after = _run_dir(tmp_path, "after", "robocot", 0, [0.0, 0.2])
+    plain = _run_dir(tmp_path, "plain", "oracle", 0, [0.0, 0.6])
+    out = tmp_path / "table.csv"
+    args = [f"{before}=shadows_on", f"{after}=fixed", str(plain), "--sweep", "loose", "--out", str(out)]
+    assert results.main(args) == 0
+    variants = {(r["method"], r["variant"]) for r in results.read_table(out)}
+    assert variants == {("robocot", "shadows_on"), ("robocot", "fixed"), ("oracle", "run")}
+    with pytest.raises(ValueError, match="empty variant"):
+        results.run_dir_specs([f"{before}="], "loose")
+    assert results.split_variant(str(before), "run") == (str(before), "run")  # a real folder is never split

@@ -23,7 +23,7 @@ export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
 # left out: on the GPU machine warp compiles for CUDA only.
 #   make them here: unzip the wheel; xz -9 warp/bin/warp.so; tar cf - warp warp_lang-*.dist-info (both .so removed)
 #   | xz > rest.tar.xz; split warp.so.xz at 30,000,000 and 60,000,000 bytes (`head -c` / `tail -c +N`) and
-#   sha256sum the three parts into warp_so.sha256: each call then carries < 64 MiB = 67.1 MB with the tree (3.9 MB
+#   sha256sum the three parts into warp_so.sha256: each call then carries < 64 MiB = 67.1 MB with the tree (3.5 MB
 #   at 2026-12-18; 1: wheels 55.7 MB, .gl 0.4, a 3.6; 2: b, 60.0 MB; 3: c, 8.6 MB)
 mkdir -p /tmp/warp_parts
 for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done

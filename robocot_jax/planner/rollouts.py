@@ -56,7 +56,8 @@ class MetaWorldRollouts:
     `final_window` = W > 1 frames of the states after the last W steps (`Episode.final_clip`, ending with the
     final frame): all W, or `window_frames` = K of them evenly spaced as the reward resamples its windows.
 
-    Frames are as MetaWorld returns them unless `rotate_180`."""
+    Frames are as MetaWorld returns them unless `rotate_180`, but with MuJoCo's shadows and reflections off unless
+    `shadows`: as the default encoder's corpus was rendered (`encoders.corpus_rollout.MetaWorldSource`)."""
 
     camera: str = "corner2"
     height: int = 128
@@ -66,6 +67,7 @@ class MetaWorldRollouts:
     # MetaWorld's corner cameras are mounted upside down: through gymnasium's renderer their frames show the
     # table upside down. rotate_180 turns them upright (a rotation, not a mirror) for judges that care.
     rotate_180: bool = False
+    shadows: bool = False  # MuJoCo's shadows and reflections (MetaWorld's default is on; the encoder's corpus: off)
     final_window: int = 1  # steps of the episode's end to show: 1 = the final frame only
     window_frames: int = 0  # frames rendered over the final window (0: one per step); fewer renders, same span
 
@@ -94,6 +96,11 @@ class MetaWorldRollouts:
             env._freeze_rand_vec = False
             env._set_task_called = True
             env.seeded_rand_vec = True
+            import mujoco
+
+            scene = env.mujoco_renderer._get_viewer("rgb_array").scn  # gymnasium's offscreen viewer, made once
+            scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.shadows)
+            scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.shadows)
             self._envs[task] = env
         return self._envs[task]
 

@@ -200,3 +200,32 @@ def test_cli_encoder_judge_loads_given_or_shipped_weights(source, episodes, tmp_
     monkeypatch.setattr(rollouts_module, "MetaWorldRollouts", MetaWorldRollouts)  # the real one checks its args
     assert main([*args, "--final-window", "4", "--window-frames", "6"]) == 2  # more frames than the window has
     assert "window_frames must be in [0, final_window=4]" in capsys.readouterr().err
+
+
+def test_rollout_frames_are_drawn_like_the_encoders_corpus():
+    """Shadows and reflections off by default, as `MetaWorldSource` renders: same state, same pixels."""
+    import mujoco
+
+    from robocot_jax.encoders.corpus_rollout import MetaWorldSource
+    from robocot_jax.envs.render_backends.fidelity import mean_abs_diff
+
+    rollouts, shadowed = MetaWorldRollouts(height=48, width=48, max_steps=20), None
+    source = MetaWorldSource(TASK, 48, "corner2")
+    try:
+        episode = rollouts.rollout(TASK, "random", 3)
+        env = rollouts._env(TASK)
+        source.env.model.body_pos[:] = env.model.body_pos  # the reset-time placements, then the final state
+        source.env.model.site_pos[:] = env.model.site_pos
+        source.env.data.qpos[:], source.env.data.qvel[:] = env.data.qpos, env.data.qvel
+        source.env.data.mocap_pos[:], source.env.data.mocap_quat[:] = env.data.mocap_pos, env.data.mocap_quat
+        mujoco.mj_forward(source.env.model, source.env.data)
+        mujoco.mj_forward(env.model, env.data)
+        assert mean_abs_diff(rollouts._render(env), source.render()) == 0.0
+        assert episode.final_frame.std() > 0
+        shadowed = MetaWorldRollouts(height=48, width=48, max_steps=20, shadows=True)
+        assert mean_abs_diff(shadowed.rollout(TASK, "random", 3).final_frame, episode.final_frame) > 1.0
+    finally:
+        rollouts.close()
+        source.close()
+        if shadowed is not None:
+            shadowed.close()

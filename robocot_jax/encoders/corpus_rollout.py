@@ -53,6 +53,8 @@ class MetaWorldSource:
         import metaworld
         import mujoco
 
+        from robocot_jax.envs.render_backends import RenderOptions
+
         if task not in metaworld.ALL_V3_ENVIRONMENTS:
             raise ValueError(f"unknown MetaWorld v3 task {task!r}; known: {sorted(metaworld.ALL_V3_ENVIRONMENTS)}")
         env = metaworld.ALL_V3_ENVIRONMENTS[task]()
@@ -71,8 +73,7 @@ class MetaWorldSource:
         self._moved: dict[str, np.ndarray] | None = None  # kind -> mask of the bodies/sites moved at reset
         if render:
             self.renderer = mujoco.Renderer(env.model, size, size)
-            self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
-            self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(shadows)
+            RenderOptions(shadows=shadows, reflections=shadows).apply_to(self.renderer.scene)
         else:
             self._moved = self._probe_moved()
             self.moved_bodies, self.moved_sites = (self._names(kind) for kind in ("body", "site"))

@@ -96,11 +96,10 @@ class MetaWorldRollouts:
             env._freeze_rand_vec = False
             env._set_task_called = True
             env.seeded_rand_vec = True
-            import mujoco
+            from robocot_jax.envs.render_backends import RenderOptions
 
             scene = env.mujoco_renderer._get_viewer("rgb_array").scn  # gymnasium's offscreen viewer, made once
-            scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.shadows)
-            scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.shadows)
+            RenderOptions(shadows=self.shadows, reflections=self.shadows).apply_to(scene)
             self._envs[task] = env
         return self._envs[task]
 

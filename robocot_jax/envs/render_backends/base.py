@@ -79,6 +79,11 @@ class RenderOptions:
             raise ValueError(f"RenderOptions.shadow_size must be an int >= 0 (0 = the scene's own); "
                              f"got {self.shadow_size!r}")
 
+    def apply_to(self, scene: mujoco.MjvScene) -> None:
+        """Set the shadow and reflection flags of a MuJoCo scene (a `mujoco.Renderer`'s or gymnasium's viewer's)."""
+        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.shadows)
+        scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.reflections)
+
 
 def camera_id(model: mujoco.MjModel, camera: str) -> int:
     """The id of the named camera, or a ValueError listing the model's cameras."""

@@ -26,8 +26,7 @@ class SceneRenderer(BackendRenderer):
             self._model.vis.quality.shadowsize = options.shadow_size
         self._data = mujoco.MjData(self._model)
         self._renderer = mujoco.Renderer(self._model, self.height, self.width)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(options.shadows)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(options.reflections)
+        options.apply_to(self._renderer.scene)
 
     def render_one(self, states: SimStates, i: int, out: np.ndarray | None = None) -> np.ndarray:
         """Frame of state `i` as uint8 [H, W, 3] (written into `out` when given)."""

@@ -1,7 +1,8 @@
 """Episode reward of scripted behaviours and of a trained policy's eval video under the RoboCoT reward.
 
     python -m experiments.reward_of_behaviours --task button-press-topdown-v3 \
-        --video runs/NAME/videos/eval_00061000.gif [--episodes 2] [--steps 500] [--camera corner2] [--json]
+        --video runs/NAME/videos/eval_00061000.gif [--episodes 2] [--steps 500] [--camera corner2] [--json] \
+        [--prompts experiments/prompts/FILE.json ...]
 
 Why: `encoders.evaluate` asks whether the reward tells expert windows from failure windows; a policy trained on
 the reward can still settle where the reward is higher than where it started but lower than the expert's.  This
@@ -10,6 +11,8 @@ trainer's camera and the encoder's resolution, for: the scripted expert, `hover`
 (smoothed random actions, like the trainer's seed frames) and `still` (zero action: the hand stays where reset put
 it), plus the frames of a trained policy's eval video (`train --video true` writes them at `--render_size`).
 Each episode is cut to the shortest one's frame count so that sums compare.  Rollouts: MetaWorld's own env.
+`--prompts` (repeatable) scores the same frames under other prompt libraries (the trainer's `--prompts`); "" is
+the shipped library.
 """
 
 from __future__ import annotations
@@ -53,14 +56,14 @@ def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: 
     return out
 
 
-def robocot_episode_rewards(task: str, frames: np.ndarray, encoder, params) -> np.ndarray:
-    """Sum over steps of the trainer's RoboCoT reward (planner prompts, the trainer's default windows),
-    `[N, T, H, W, 3]` -> `[N]`."""
+def robocot_episode_rewards(task: str, frames: np.ndarray, encoder, params, prompts=None) -> np.ndarray:
+    """Sum over steps of the trainer's RoboCoT reward (`prompts`, a `PromptSet`, None: the shipped library's;
+    the trainer's default windows), `[N, T, H, W, 3]` -> `[N]`."""
     from robocot_jax.encoders.evaluate import score_frames
     from robocot_jax.rewards.config import RewardConfig
 
     windows = RewardConfig()
-    return score_frames(encoder, params, task, frames, windows.window, windows.stride)["robocot"].sum(axis=1)
+    return score_frames(encoder, params, task, frames, windows.window, windows.stride, prompts)["robocot"].sum(axis=1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,24 +77,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--shadows", action="store_true", help="render the scripted episodes with MuJoCo's shadows "
                         "and reflections on (the trainer's frames before `render_shadows` defaulted to off)")
+    parser.add_argument("--prompts", action="append", default=None, metavar="LIBRARY_JSON",
+                        help="score under this prompt library's prompts for --task (repeatable; '' = the shipped one)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 2:
         print(f"error: need --episodes >= 1 and --steps >= 2; got {args.episodes}, {args.steps}", file=sys.stderr)
         return 2
     from robocot_jax.encoders.evaluate import encoder_image_size, resolve_encoder
+    from robocot_jax.planner.library import get_prompts
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
     encoder, params, folder = resolve_encoder("default")  # the trainer's default reward encoder
     size = encoder_image_size(folder)
-    try:  # the videos first: a bad one fails before the rollouts
+    libraries = args.prompts or [""]
+    try:  # the prompts and videos first: a bad one fails before the rollouts
+        prompt_sets = [get_prompts(args.task, library) for library in libraries]
         videos = [video_frames(path) for path in args.video]
         for path, frames in zip(args.video, videos):
             if frames.shape[1:3] != (size, size):
                 raise ValueError(f"{path} has {frames.shape[1:3]} frames; the encoder takes {(size, size)} "
                                  "(train with --render_size equal to the encoder's)")
-    except ValueError as err:
+    except ValueError as err:  # LibraryError is one
         print(f"error: {err}", file=sys.stderr)
         return 2
     eps = behaviour_episodes(args.task, size, args.camera, args.episodes, args.steps, args.seed, args.shadows)
@@ -99,16 +107,20 @@ def main(argv: list[str] | None = None) -> int:
     clips = [e.frames for kind in KINDS for e in eps[kind]] + videos
     success = [float(e.success[-1]) for kind in KINDS for e in eps[kind]] + [None] * len(videos)
     t = min(len(c) for c in clips)
-    sums = robocot_episode_rewards(args.task, np.stack([c[:t] for c in clips]), encoder, params)
-    rows = [{"episode": n, "frames": t, "robocot_reward_sum": round(float(s), 2), "metaworld_success": ok}
-            for n, s, ok in zip(names, sums, success)]
+    clips = np.stack([c[:t] for c in clips])
+    rows = []
+    for library, prompts in zip(libraries, prompt_sets):
+        sums = robocot_episode_rewards(args.task, clips, encoder, params, prompts)
+        rows += [{"prompts": library, "episode": n, "frames": t, "robocot_reward_sum": round(float(s), 2),
+                  "metaworld_success": ok} for n, s, ok in zip(names, sums, success)]
     report = {"task": args.task, "camera": args.camera, "size": size, "shadows": args.shadows, "encoder": str(folder),
               "rows": rows}
     if args.json:
         print(json.dumps(report))
     else:
         for r in rows:
-            print(f"{r['episode']:40s} robocot sum {r['robocot_reward_sum']:8.2f}  success {r['metaworld_success']}")
+            print(f"{r['prompts'] or 'shipped':30s} {r['episode']:40s} robocot sum {r['robocot_reward_sum']:8.2f}  "
+                  f"success {r['metaworld_success']}")
     return 0
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
@@ -69,6 +70,29 @@ def parse_args(argv: list[str]) -> tuple[TrainConfig, Path, bool]:
     return cfg, Path(cfg.out), False
 
 
+def record_prompts(cfg: TrainConfig, out: Path, resume: bool) -> None:
+    """Write the task's prompts to out/prompts.json (a one-task prompt library, so `--prompts RUN/prompts.json`
+    reuses them), or on resume check that they are the ones recorded: the reward and the judges are functions of
+    these prompts, and a resumed run must not mix two rewards."""
+    from robocot_jax.agents.adapters import prompt_task
+    from robocot_jax.planner.library import LIBRARY_PATH, SCHEMA_VERSION, load_library
+
+    library = load_library(cfg.prompts or LIBRARY_PATH)  # raises LibraryError (a ValueError) naming file/field
+    task = prompt_task(cfg.task)
+    entry = {k: v for k, v in library.get(task).to_dict().items() if k != "task"}
+    path = out / "prompts.json"
+    if resume and path.exists():
+        recorded = json.loads(path.read_text())["tasks"][task]
+        if recorded != entry:
+            raise ValueError(f"the {task} prompts of {cfg.prompts or 'the shipped library'} differ from the ones "
+                             f"this run started with: {entry} != {recorded}; resume with --prompts {path} "
+                             "or start a new run")
+        return
+    doc = {"schema_version": SCHEMA_VERSION, "about": f"the prompts run {out} was trained with",
+           "template": library.template, "paper_tasks": [], "tasks": {task: entry}}
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -100,6 +124,11 @@ def main(argv: list[str] | None = None) -> int:
     cfg = dataclasses.replace(cfg, physics=resolve_backend(cfg.physics))  # every process runs what config.json says
     out.mkdir(parents=True, exist_ok=True)
     if parallel.is_main_process():  # once per run, not once per process
+        try:
+            record_prompts(cfg, out, resume)
+        except ValueError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
         save_json(validate(cfg), out / "config.json")
         append_environment(out / "environment.jsonl", event="resume" if resume else "start")
     start = time.time()

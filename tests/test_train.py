@@ -49,6 +49,7 @@ def test_cli_smoke_writes_everything(uninterrupted):
     assert (out / "eval.csv").read_text().startswith("frame,seed,success_rate,return")
     assert (out / "success_curve.png").stat().st_size > 1000
     assert len(list((out / "videos").iterdir())) == 7
+    assert json.loads((out / "prompts.json").read_text())["tasks"]["reach-v3"]["subgoals"]  # fake-reach's prompts
     environment = _rows(out / "environment.jsonl")  # what produced the run, one line per start or resume
     assert environment[0]["event"] == "start" and environment[0]["packages"]["jax"] == jax.__version__
     assert sorted(p.name for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == ["2000", "2400"]  # keep 2

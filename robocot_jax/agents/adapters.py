@@ -108,6 +108,13 @@ def prompt_task(task: str) -> str:
     return "reach-v3" if is_fake(task) else task
 
 
+def task_prompts(cfg: TrainConfig):
+    """The `PromptSet` of cfg.task from cfg.prompts ("" = the shipped library); raises `LibraryError`."""
+    from robocot_jax.planner.library import get_prompts
+
+    return get_prompts(prompt_task(cfg.task), cfg.prompts)
+
+
 def load_reward_encoder(name: str, prompts) -> tuple[Any, Any, str]:
     """(encoder, params, description): shipped weights when the module's DEFAULT_DIR exists, else random
     init (the small `default` encoder then gets the task prompts' words as its vocabulary)."""
@@ -131,10 +138,9 @@ def make_rewarder(cfg: TrainConfig, env) -> tuple[Callable, Any, str]:
     """(fn(traj, frames) -> rewards [S, N, T] float32, (encoder, params) or None, description)."""
     if cfg.method == "oracle":
         return (lambda traj, frames: np.asarray(traj.env_reward, np.float32)), None, "oracle (MetaWorld dense reward)"
-    from robocot_jax.planner.library import get_prompts
     from robocot_jax.rewards import embed_prompts, make_reward_fn
 
-    prompts = get_prompts(prompt_task(cfg.task))
+    prompts = task_prompts(cfg)
     encoder, params, description = load_reward_encoder(cfg.encoder, prompts)
     embedded = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
     reward_fn = make_reward_fn(dataclasses.replace(cfg.reward, method=cfg.method), encoder, params, embedded)
@@ -144,7 +150,8 @@ def make_rewarder(cfg: TrainConfig, env) -> tuple[Callable, Any, str]:
         valid = np.ones(env_rewards.shape, bool)
         return np.asarray(reward_fn(jnp.asarray(frames), jnp.asarray(env_rewards), jnp.asarray(valid)), np.float32)
 
-    return rewarder, (encoder, params), f"{cfg.method}: {description}"
+    source = f", prompts from {cfg.prompts}" if cfg.prompts else ""
+    return rewarder, (encoder, params), f"{cfg.method}: {description}{source}"
 
 
 def make_success_judge(cfg: TrainConfig, reward_encoder) -> Callable[[np.ndarray, Any], np.ndarray]:
@@ -156,6 +163,10 @@ def make_success_judge(cfg: TrainConfig, reward_encoder) -> Callable[[np.ndarray
         if reward_encoder is None:
             raise ValueError("judge 'encoder' needs a video-text reward encoder; method 'oracle' has none")
         kwargs = dict(encoder=reward_encoder[0], params=reward_encoder[1])
+    if cfg.judge != "gt":  # the judges read the success/failure prompts of the run's library
+        from robocot_jax.planner.library import get_prompts
+
+        kwargs["prompts_for"] = lambda name: get_prompts(name, cfg.prompts)
     judge = make_judge(cfg.judge, **kwargs)
     task = prompt_task(cfg.task)
 

@@ -107,12 +107,14 @@ def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg:
     return score_frames(encoder, params, task, np.stack([e.frames for e in episodes]), cfg.window, cfg.stride)
 
 
-def score_frames(encoder, params, task: str, frames: np.ndarray, window: int, stride: int) -> dict[str, np.ndarray]:
-    """`score_episodes` on frames uint8 `[N, T, H, W, 3]` (the planner library's prompts for `task`)."""
+def score_frames(encoder, params, task: str, frames: np.ndarray, window: int, stride: int,
+                 prompts=None) -> dict[str, np.ndarray]:
+    """`score_episodes` on frames uint8 `[N, T, H, W, 3]` under `prompts` (a `PromptSet`; None: the shipped
+    planner library's prompts for `task`)."""
     from robocot_jax.planner.library import get_prompts
     from robocot_jax.rewards.prompts import embed_prompts
 
-    prompts = get_prompts(task)
+    prompts = get_prompts(task) if prompts is None else prompts
     emb = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
     goal = encoder.encode_text(params, jnp.asarray(encoder.tokenize([prompts.success])))
     scores = _scorer(encoder, window, stride)(params, emb, goal, jnp.asarray(frames))

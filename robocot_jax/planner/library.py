@@ -154,9 +154,10 @@ def load_library(path: str | Path = LIBRARY_PATH) -> PromptLibrary:
     return parse_library(doc)
 
 
-def get_prompts(task: str) -> PromptSet:
-    """The library's prompt set for `task` (e.g. "drawer-open-v3")."""
-    return load_library().get(task)
+def get_prompts(task: str, library: str | Path = "") -> PromptSet:
+    """The prompt set for `task` (e.g. "drawer-open-v3") from `library`, a JSON file of this module's schema
+    ("" = the shipped `assets/prompts/library.json`; the trainer's `--prompts`)."""
+    return load_library(library or LIBRARY_PATH).get(task)
 
 
 def read_template(name: str) -> str:

@@ -1,0 +1,49 @@
+"""`--prompts`: a run's reward and judges read the task's prompts from another prompt library, the run directory
+keeps them (prompts.json, itself a library), and a resume under other prompts is refused."""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robocot_jax import train
+from robocot_jax.agents import adapters
+from robocot_jax.config import TrainConfig, validate
+from robocot_jax.planner.library import get_prompts
+
+TASK = "button-press-topdown-v3"
+VARIANT = Path(__file__).resolve().parents[2] / "experiments/prompts/button_press_topdown/desc_press.json"
+
+
+def test_a_prompt_file_replaces_the_shipped_prompts_of_the_reward():
+    shipped = validate(TrainConfig(task=TASK, method="robocot", render_size=64))
+    variant = dataclasses.replace(shipped, prompts=str(VARIANT))
+    assert adapters.task_prompts(variant) == get_prompts(TASK, VARIANT) != adapters.task_prompts(shipped)
+    frames = np.random.default_rng(0).integers(0, 256, (1, 1, 40, 64, 64, 3), np.uint8)
+    traj = types.SimpleNamespace(env_reward=np.zeros((1, 1, 40), np.float32))
+    rewards = [adapters.make_rewarder(cfg, None)[0](traj, frames) for cfg in (shipped, variant)]
+    assert rewards[0].shape == (1, 1, 40) and not np.allclose(rewards[0], rewards[1])
+
+
+def test_the_run_keeps_its_prompts_and_refuses_a_resume_under_others(tmp_path):
+    cfg = validate(TrainConfig(task=TASK, prompts=str(VARIANT)))
+    train.record_prompts(cfg, tmp_path, resume=False)
+    recorded = tmp_path / "prompts.json"
+    assert get_prompts(TASK, recorded) == get_prompts(TASK, VARIANT)  # the copy is a prompt library
+    with pytest.raises(ValueError, match="differ from the ones this run started with"):
+        train.record_prompts(dataclasses.replace(cfg, prompts=""), tmp_path, resume=True)
+    train.record_prompts(dataclasses.replace(cfg, prompts=str(recorded)), tmp_path, resume=True)
+    assert get_prompts(TASK, recorded) == get_prompts(TASK, VARIANT)  # a checked resume rewrites nothing
+
+
+def test_a_missing_prompt_file_or_task_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(ValueError, match="prompts must be a prompt-library JSON file.*nope.json"):
+        train.parse_args(["--prompts", str(tmp_path / "nope.json")])
+    out = tmp_path / "run"
+    assert train.main(["--task", "drawer-open-v3", "--prompts", str(VARIANT), "--out", str(out)]) == 2
+    assert "'drawer-open-v3' is not in the prompt library" in capsys.readouterr().err
+    assert not (out / "config.json").exists()  # nothing written for a run that cannot start

@@ -1,0 +1,31 @@
+"""`experiments.reward_of_behaviours`: scripted episodes scored under several prompt libraries (`--prompts`)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from experiments import reward_of_behaviours
+
+VARIANTS = Path(__file__).resolve().parents[2] / "experiments/prompts/button_press_topdown"
+
+
+def test_each_prompt_library_scores_the_same_episodes(capsys):
+    variant = str(VARIANTS / "desc_press.json")
+    assert reward_of_behaviours.main(["--episodes", "1", "--steps", "64", "--prompts", "", "--prompts", variant,
+                                      "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    by_library = {}
+    for row in report["rows"]:
+        by_library.setdefault(row["prompts"], {})[row["episode"]] = row["robocot_reward_sum"]
+    assert list(by_library) == ["", variant]
+    assert list(by_library[""]) == [f"{kind}0" for kind in reward_of_behaviours.KINDS]
+    assert by_library[""] != by_library[variant]  # other prompts, other reward of the same frames
+    assert all(0 <= row["robocot_reward_sum"] <= row["frames"] for row in report["rows"])  # per frame in [0, 1]
+
+
+def test_a_bad_prompt_file_fails_before_the_rollouts(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    assert reward_of_behaviours.main(["--prompts", str(bad)]) == 2
+    assert "schema_version" in capsys.readouterr().err

@@ -1,7 +1,7 @@
 """Reward-quality report for an encoder: can its rewards tell expert windows from failure windows?
 
     python -m robocot_jax.encoders.evaluate --encoder NAME|DIR --tasks paper10 [--episodes N] [--json]
-        [--rollout-cache DIR]
+        [--rollout-cache DIR] [--prompts LIBRARY_JSON]
 
 Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failure behaviours (`away`,
 `hover`, `random`) are rendered at the encoder's resolution and cut into the trainer's reward windows
@@ -102,9 +102,11 @@ def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = N
     return episodes
 
 
-def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg: EvalConfig) -> dict[str, np.ndarray]:
-    """Per-step scores `[N, T]` of each method (every step carries its window's score)."""
-    return score_frames(encoder, params, task, np.stack([e.frames for e in episodes]), cfg.window, cfg.stride)
+def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg: EvalConfig,
+                   prompts=None) -> dict[str, np.ndarray]:
+    """Per-step scores `[N, T]` of each method (every step carries its window's score); `prompts` as score_frames."""
+    return score_frames(encoder, params, task, np.stack([e.frames for e in episodes]), cfg.window, cfg.stride,
+                        prompts)
 
 
 def score_frames(encoder, params, task: str, frames: np.ndarray, window: int, stride: int,
@@ -150,10 +152,11 @@ def window_scores(per_step: np.ndarray, stride: int) -> np.ndarray:
     return per_step[:, ::stride].ravel()
 
 
-def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]], cfg: EvalConfig) -> dict[str, Any]:
+def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]], cfg: EvalConfig,
+                  prompts=None) -> dict[str, Any]:
     kinds = [POSITIVE_KIND, *FAILURE_EVAL_KINDS]
     flat = [e for k in kinds for e in episodes[k]]
-    scores = score_episodes(encoder, params, task, flat, cfg)
+    scores = score_episodes(encoder, params, task, flat, cfg, prompts)
     n_pos = len(episodes[POSITIVE_KIND])
     dense = np.concatenate([e.reward[1:] for e in episodes[POSITIVE_KIND]])
     row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([e.success[-1] for e in episodes[POSITIVE_KIND]]))}
@@ -202,7 +205,11 @@ def encoder_image_size(folder: Path) -> int:
 
 
 def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: int = 1,
-        cache: str | None = None) -> dict[str, Any]:
+        cache: str | None = None, prompts: str = "") -> dict[str, Any]:
+    """The report; `prompts`: a prompt-library JSON to read every task's prompts from ("" = the shipped one)."""
+    from robocot_jax.planner.library import get_prompts
+
+    prompt_sets = [get_prompts(task, prompts) for task in tasks]  # a task missing from the file fails first
     encoder, params, folder = resolve_encoder(encoder_spec)
     size = encoder_image_size(folder)
     jobs = [(task, size, cfg, cache) for task in tasks]
@@ -211,8 +218,8 @@ def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: in
             all_eps = pool.starmap(cached_rollouts, jobs)
     else:
         all_eps = [cached_rollouts(*job) for job in jobs]
-    rows = [evaluate_task(encoder, params, task, eps, cfg) for task, eps in zip(tasks, all_eps)]
-    return {"encoder": str(folder), "episodes": cfg.episodes, "source": cfg.source, "camera": cfg.camera,
+    rows = [evaluate_task(encoder, params, task, eps, cfg, p) for task, eps, p in zip(tasks, all_eps, prompt_sets)]
+    return {"encoder": str(folder), "prompts": prompts, "episodes": cfg.episodes, "source": cfg.source, "camera": cfg.camera,
             "config": dataclasses.asdict(cfg), "rows": rows, "table_markdown": markdown_table(rows),
             "device": jax.devices()[0].device_kind}
 
@@ -227,6 +234,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                             default=getattr(defaults, field.name))
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--rollout-cache", default=None, help="folder storing the rollouts for later runs")
+    parser.add_argument("--prompts", default="", metavar="LIBRARY_JSON",
+                        help="read the tasks' prompts from this prompt library (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
     parser.add_argument("--write-card", action="store_true", help=f"save {REPORT} in the encoder folder, update card.md")
     args = parser.parse_args(argv)
@@ -235,7 +244,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup_rendering()
     enable_compilation_cache()
     cfg = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
-    report = run(args.encoder, resolve_tasks(args.tasks), cfg, workers=max(1, args.workers), cache=args.rollout_cache)
+    if args.write_card and args.prompts:
+        print("error: --write-card records the shipped prompts' quality; drop --prompts", file=sys.stderr)
+        return 2
+    try:
+        report = run(args.encoder, resolve_tasks(args.tasks), cfg, workers=max(1, args.workers),
+                     cache=args.rollout_cache, prompts=args.prompts)
+    except ValueError as err:  # a bad --prompts file or a task it lacks (LibraryError)
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     report["tasks_spec"] = args.tasks
     if args.write_card:
         from robocot_jax.encoders.pretrain import write_card

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from corpus_testkit import TINY_ENCODER, tiny_corpus
 
 from robocot_jax.encoders import evaluate
 from robocot_jax.encoders.pretrain import PretrainConfig, pretrain
+from robocot_jax.planner.library import LIBRARY_PATH, LibraryError
 
 
 def brute_auroc(pos, neg):
@@ -49,5 +52,16 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     per_kind = np.mean([row[f"auroc_robocot_vs_{k}"] for k in evaluate.FAILURE_EVAL_KINDS])
     assert row["auroc_robocot"] == pytest.approx(per_kind)
     assert "drawer-open-v3" in report["table_markdown"]
+    library = json.loads(LIBRARY_PATH.read_text())  # --prompts: the same instruction, other sub-goals/failures
+    entry = library["tasks"]["drawer-open-v3"]
+    entry["subgoals"], entry["failures"] = entry["subgoals"][::-1], entry["failures"][:2]
+    library.update(paper_tasks=[], tasks={"drawer-open-v3": entry})
+    (tmp_path / "library.json").write_text(json.dumps(library))
+    other = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg, cache=str(tmp_path / "cache"),
+                         prompts=str(tmp_path / "library.json"))
+    assert other["prompts"] == str(tmp_path / "library.json") and report["prompts"] == ""
+    assert other["rows"][0]["auroc_roboclip"] == row["auroc_roboclip"]  # the instruction's score is unchanged
+    with pytest.raises(LibraryError, match="'door-open-v3' is not in the prompt library"):  # before any rollout
+        evaluate.run(str(tmp_path / "enc"), ["door-open-v3"], cfg, prompts=str(tmp_path / "library.json"))
     with pytest.raises(ValueError, match="checkpoint folder or a name"):
         evaluate.resolve_encoder(str(tmp_path / "missing"))

@@ -12,7 +12,6 @@ import argparse
 import dataclasses
 import json
 import typing
-from pathlib import Path
 from typing import Any
 
 from robocot_jax.rewards.config import METHODS, RewardConfig
@@ -86,7 +85,8 @@ class TrainConfig:
     render_shadow_size: int = 0  # shadow map side when render_shadows (0: the scene's 4096; see RenderOptions)
     encoder: str = "default"  # encoder registry name for the video-text reward
     # the task's sub-goal/failure/success prompts come from this prompt-library JSON (the schema of
-    # assets/prompts/library.json, see planner.library); "" = the shipped library.  The run directory keeps a copy.
+    # assets/prompts/library.json, see planner.library); "" = the shipped library.  The run directory keeps a copy
+    # (train.record_prompts checks the file when the run starts; config.json of a finished run stays readable).
     prompts: str = ""
     video: bool = True  # write a video of one eval rollout per eval when rendering is available
     agent: AgentConfig = AgentConfig()
@@ -136,8 +136,6 @@ def validate(cfg: TrainConfig) -> TrainConfig:
          f"eval_envs must be 0 (all at once) or divide eval_episodes={cfg.eval_episodes}; got {cfg.eval_envs}"),
         (cfg.render_shadow_size >= 0, f"render_shadow_size must be >= 0 (0: the scene's own); got {cfg.render_shadow_size}"),
         (cfg.keep_checkpoints >= 1, f"keep_checkpoints must be >= 1; got {cfg.keep_checkpoints}"),
-        (not cfg.prompts or Path(cfg.prompts).is_file(),
-         f"prompts must be a prompt-library JSON file ('' = the shipped library); got {cfg.prompts!r}, not a file"),
     ]
     for ok, message in checks:
         if not ok:

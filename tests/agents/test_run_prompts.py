@@ -41,9 +41,9 @@ def test_the_run_keeps_its_prompts_and_refuses_a_resume_under_others(tmp_path):
 
 
 def test_a_missing_prompt_file_or_task_is_a_clear_error(tmp_path, capsys):
-    with pytest.raises(ValueError, match="prompts must be a prompt-library JSON file.*nope.json"):
-        train.parse_args(["--prompts", str(tmp_path / "nope.json")])
     out = tmp_path / "run"
+    assert train.main(["--prompts", str(tmp_path / "nope.json"), "--out", str(out)]) == 2
+    assert f"prompt library not found at {tmp_path / 'nope.json'}" in capsys.readouterr().err
     assert train.main(["--task", "drawer-open-v3", "--prompts", str(VARIANT), "--out", str(out)]) == 2
     assert "'drawer-open-v3' is not in the prompt library" in capsys.readouterr().err
     assert not (out / "config.json").exists()  # nothing written for a run that cannot start

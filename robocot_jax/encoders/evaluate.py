@@ -219,9 +219,9 @@ def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: in
     else:
         all_eps = [cached_rollouts(*job) for job in jobs]
     rows = [evaluate_task(encoder, params, task, eps, cfg, p) for task, eps, p in zip(tasks, all_eps, prompt_sets)]
-    return {"encoder": str(folder), "prompts": prompts, "episodes": cfg.episodes, "source": cfg.source, "camera": cfg.camera,
-            "config": dataclasses.asdict(cfg), "rows": rows, "table_markdown": markdown_table(rows),
-            "device": jax.devices()[0].device_kind}
+    return {"encoder": str(folder), "prompts": prompts, "episodes": cfg.episodes, "source": cfg.source,
+            "camera": cfg.camera, "config": dataclasses.asdict(cfg), "rows": rows,
+            "table_markdown": markdown_table(rows), "device": jax.devices()[0].device_kind}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -35,6 +35,7 @@ from robocot_jax.encoders.corpus_captions import caption_tasks, vocabulary, wind
 from robocot_jax.encoders.corpus_render import INLINE, check_backend, render_episodes
 from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, STORED_FIELDS, Episode, episode_seed,
                                                  make_policy, make_source, rollout, window_spans)
+from robocot_jax.utils.atomic import atomic_path
 
 SPLITS = ("heldout", "all")
 INDEX_FILE, META_FILE = "index.jsonl", "meta.json"
@@ -156,10 +157,8 @@ def render_pending(out: str | Path, pending: list[tuple[str, str, Episode]], set
 
 def save_episode(path: Path, episode: Episode) -> None:
     """Write an episode file atomically (never leave a half-written episode)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name.replace(".npz", ".tmp.npz"))
-    np.savez(tmp, **episode.arrays())
-    tmp.rename(path)
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez(tmp, **episode.arrays())
 
 
 def _stored_episode(path: Path, cfg: CorpusConfig) -> Episode | None:

@@ -35,6 +35,7 @@ from scipy.stats import rankdata, spearmanr
 from robocot_jax.encoders.corpus import resolve_tasks
 from robocot_jax.encoders.corpus_rollout import (EPISODE_KINDS, STORED_FIELDS, Episode, episode_seed, make_policy,
                                                  make_source, rollout)
+from robocot_jax.utils.atomic import atomic_path
 
 POSITIVE_KIND = "expert"
 FAILURE_EVAL_KINDS = ("away", "hover", "random")
@@ -95,10 +96,9 @@ def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = N
             return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in STORED_FIELDS}) for i in range(cfg.episodes)]
                     for kind in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)}
     episodes = task_rollouts(task, size, cfg)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in episodes.items() for i, e in enumerate(eps) for f in STORED_FIELDS}
-    np.savez(path.with_suffix(".tmp.npz"), **arrays)
-    path.with_suffix(".tmp.npz").rename(path)  # never leave a half-written cache file
+    with atomic_path(path, suffix=".npz") as tmp:  # never leave a half-written cache file
+        np.savez(tmp, **arrays)
     return episodes
 
 

@@ -27,6 +27,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from robocot_jax.utils.atomic import atomic_path
 from robocot_jax.utils.jax_setup import cache_dir
 
 SCENES_DIR = Path(__file__).resolve().parents[2] / "assets" / "scenes"
@@ -238,10 +239,8 @@ def physics_model(scene: str, use_disk_cache: bool = True, margin_shells: bool =
         return mujoco.MjModel.from_binary_path(str(path))
     model = build_physics_model(config, margin_shells=margin_shells)
     if use_disk_cache:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        mujoco.mj_saveModel(model, str(tmp), None)
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            mujoco.mj_saveModel(model, str(tmp), None)
     return model
 
 

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
 from robocot_jax.planner.library import LibraryError, PromptSet, validate_entry
 from robocot_jax.planner.vlm_client import VLMAnswerError
+from robocot_jax.utils.atomic import atomic_path
 from robocot_jax.utils.jax_setup import cache_dir
 
 _SECTION_RE = re.compile(
@@ -114,9 +113,6 @@ class AnswerCache:
 
     def put(self, fields: Mapping[str, Any], answer: str) -> Path:
         path = self.path(fields)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump({"fields": dict(fields), "answer": answer}, f, indent=1)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            tmp.write_text(json.dumps({"fields": dict(fields), "answer": answer}, indent=1))
         return path

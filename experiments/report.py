@@ -74,7 +74,12 @@ def curves(rows: list[dict]) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarr
 
 
 def mean_std(values: list[float]) -> str:
-    return f"{100 * np.mean(values):.0f} ± {100 * np.std(values):.0f}" if values else "—"
+    """Mean ± std in %, with the seed count: one seed has no spread to show."""
+    if not values:
+        return "—"
+    if len(values) == 1:
+        return f"{100 * values[0]:.0f} (1 seed)"
+    return f"{100 * np.mean(values):.0f} ± {100 * np.std(values):.0f} (n={len(values)})"
 
 
 def task_averages(finals: dict, tasks: list[str], lab: str) -> float | None:
@@ -105,15 +110,16 @@ def ratio_lines(finals: dict, tasks: list[str], labels: list[str]) -> list[str]:
 
 def setup_table(rows: list[dict], labels: list[str]) -> list[str]:
     variants = {r["variant"] for r in rows}
-    lines = ["| column | encoder | weights / training split | judge | obs | self-imitation | frames done / target | "
-             "runs finished | wall time (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| column | seeds | encoder | weights / training split | judge | obs | self-imitation | frames done / target | "
+             "runs finished | wall time (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for lab in labels:
         mine = [r for r in rows if label(r, variants) == lab]
         runs = {r["run_dir"]: r for r in mine}.values()
         pick = lambda key: ", ".join(sorted({str(r[key]) for r in runs}))  # noqa: E731
         done = f"{min(r['frames_done'] for r in runs):,}–{max(r['frames_done'] for r in runs):,} / {pick('frames_target')}"
         walls = [r["wall_s"] for r in runs if r["wall_s"] is not None]
-        lines.append(f"| {lab} | {pick('encoder')} | {pick('encoder_weights')} | {pick('judge')} | {pick('obs')} | "
+        seeds = ", ".join(str(s) for s in sorted({r["seed"] for r in mine}))
+        lines.append(f"| {lab} | {seeds} | {pick('encoder')} | {pick('encoder_weights')} | {pick('judge')} | {pick('obs')} | "
                      f"{pick('self_imitation')} | {done} | {sum(r['status'] == 'finished' for r in runs)}/{len(runs)} | "
                      f"{f'{sum(walls):.0f}' if walls else 'not recorded'} |")  # runs made outside a sweep
     return lines
@@ -124,10 +130,10 @@ def sweep_markdown(name: str, rows: list[dict]) -> list[str]:
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     variants = {r["variant"] for r in rows}
     labels = list(dict.fromkeys(label(r, variants) for r in rows))
-    seeds = sorted({r["seed"] for r in rows})
     frames_at = ", ".join(f"{t} {common_frame([r for r in rows if r['task'] == t])}" for t in tasks)
     lines = [f"## {name}", "", f"Eval success (%) at the last frame every run of the task reached ({frames_at}), mean ± std "
-             f"over seeds {seeds}; encoder, its weights (training split) and judge per column below.", "",
+             "over the seeds of each column (n, and which seeds in the table below, with each column's encoder, its "
+             "weights (training split) and judge).", "",
              "| task | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for task in tasks:
         lines.append(f"| {task} | " + " | ".join(mean_std(finals.get((task, lab), [])) for lab in labels) + " |")

@@ -36,11 +36,12 @@ def test_report_numbers_and_figures(tmp_path):
     assert report.main([str(tmp_path / "results.csv"), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
     lines = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ")}
-    assert "| 70 ± 16 | 20 ± 8 |" in lines["drawer-open-v3"]  # mean ± population std over seeds, in %
-    assert "| 50 ± 0 | 20 ± 0 |" in lines["door-open-v3"]
+    assert "| 70 ± 16 (n=3) | 20 ± 8 (n=3) |" in lines["drawer-open-v3"]  # mean ± population std over seeds, in %
+    assert "| 50 ± 0 (n=3) | 20 ± 0 (n=3) |" in lines["door-open-v3"]
     assert "| 60.0 | 20.0 |" in lines["**average over tasks**"]
     assert "**3.00x** (paper: 5.4x)" in text
     assert "trained here, split heldout (default)" in lines["robocot"] and "| gt |" in lines["robocot"]
+    assert lines["robocot"].startswith("| robocot | 0, 1, 2 |")  # each column's seeds
     assert "RANDOM-INIT" in lines["roboclip"] and "| s3d |" in lines["roboclip"]
     for name in ("curves_main.png", "final_main.png"):
         assert (tmp_path / "rep" / name).stat().st_size > 5000
@@ -59,6 +60,7 @@ def test_unfinished_runs_and_zero_baseline_are_stated(tmp_path):
     assert report.main([str(tmp_path / "results.csv")]) == 0
     text = (tmp_path / "report.md").read_text()
     assert "undefined (RoboCLIP averages 0%" in text and "Not finished (2 run(s)" in text
+    assert "| 50 (1 seed) | 0 (1 seed) |" in text  # no "± 0" for a single seed
 
 
 def test_bad_table_is_a_clear_error(tmp_path, capsys):

@@ -110,8 +110,8 @@ def ratio_lines(finals: dict, tasks: list[str], labels: list[str]) -> list[str]:
 
 def setup_table(rows: list[dict], labels: list[str]) -> list[str]:
     variants = {r["variant"] for r in rows}
-    lines = ["| column | seeds | encoder | weights / training split | judge | obs | self-imitation | frames done / target | "
-             "runs finished | wall time (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| column | seeds | encoder | weights / training split | judge | obs | self-imitation | "
+             "frames done / target | runs finished | wall time (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for lab in labels:
         mine = [r for r in rows if label(r, variants) == lab]
         runs = {r["run_dir"]: r for r in mine}.values()
@@ -119,8 +119,8 @@ def setup_table(rows: list[dict], labels: list[str]) -> list[str]:
         done = f"{min(r['frames_done'] for r in runs):,}–{max(r['frames_done'] for r in runs):,} / {pick('frames_target')}"
         walls = [r["wall_s"] for r in runs if r["wall_s"] is not None]
         seeds = ", ".join(str(s) for s in sorted({r["seed"] for r in mine}))
-        lines.append(f"| {lab} | {seeds} | {pick('encoder')} | {pick('encoder_weights')} | {pick('judge')} | {pick('obs')} | "
-                     f"{pick('self_imitation')} | {done} | {sum(r['status'] == 'finished' for r in runs)}/{len(runs)} | "
+        lines.append(f"| {lab} | {seeds} | {pick('encoder')} | {pick('encoder_weights')} | {pick('judge')} | "
+                     f"{pick('obs')} | {pick('self_imitation')} | {done} | {sum(r['status'] == 'finished' for r in runs)}/{len(runs)} | "
                      f"{f'{sum(walls):.0f}' if walls else 'not recorded'} |")  # runs made outside a sweep
     return lines
 

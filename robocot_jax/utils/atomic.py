@@ -14,6 +14,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)  # read once at import (reading it means setting it)
+_CREATE_MODE = 0o666 & ~_UMASK
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yield a fresh temporary path beside `path` (ending in `suffix`, for writers that check the extension);
@@ -24,6 +29,7 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, _CREATE_MODE)  # mkstemp makes 0600 files; caches are shared like any file open() makes
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

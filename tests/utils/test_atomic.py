@@ -13,6 +13,9 @@ def test_complete_write_replaces_target_and_leaves_no_temp(tmp_path):
         tmp.write_text("new")
     assert target.read_text() == "new"
     assert sorted(p.name for p in target.parent.iterdir()) == ["entry.json"]
+    plain = tmp_path / "plain.json"
+    plain.write_text("x")
+    assert target.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777  # the mode open() gives, not mkstemp's 0600
 
 
 def test_failed_write_keeps_old_target(tmp_path):

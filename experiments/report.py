@@ -173,7 +173,7 @@ def plot_curves(name: str, rows: list[dict], path: Path) -> None:
         ax.axis("off")
     axes[0, 0].set_ylabel("success rate")
     axes[0, 0].legend(fontsize=7, loc="upper left")
-    fig.suptitle(f"{name}: eval success, mean ± 1 std over seeds")
+    fig.suptitle(f"{name}:\neval success, mean ± 1 std over seeds", fontsize=10 if cols > 1 else 8)  # fits 1 panel
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -35,7 +35,7 @@ def test_run_dirs_table_feeds_the_report(tmp_path):
     text = (tmp_path / "rep" / "report.md").read_text()
     line = next(x for x in text.splitlines() if x.startswith("| button-press-topdown-v3"))
     # compared at the last frame every run reached (20): oracle 0.4 and 0.8 -> 60 ± 20 %, robocot 20 %
-    assert "60 ± 20" in line and "20 ± 0" in line
+    assert "60 ± 20 (n=2)" in line and "20 (1 seed)" in line
     assert "| not recorded |" in text  # no sweep recorded a wall time for these runs
     assert (tmp_path / "rep" / "curves_loose.png").stat().st_size > 0
 

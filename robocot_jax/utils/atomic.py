@@ -9,14 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
-
-
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)  # read once at import (reading it means setting it)
-_CREATE_MODE = 0o666 & ~_UMASK
 
 
 @contextlib.contextmanager
@@ -25,11 +20,11 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     on a clean exit it replaces `path`, on an error it is removed and `path` is left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{suffix}")
-    os.close(fd)
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp{suffix}"
+    # O_EXCL: the name is this writer's alone; mode 0666 less the umask, as open() gives (mkstemp's would be 0600)
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
-        yield Path(tmp)
-        os.chmod(tmp, _CREATE_MODE)  # mkstemp makes 0600 files; caches are shared like any file open() makes
+        yield tmp
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -2,17 +2,17 @@
 
     python -m experiments.reward_of_behaviours --task button-press-topdown-v3 \
         --video runs/NAME/videos/eval_00061000.gif [--episodes 2] [--steps 500] [--camera corner2] [--json] \
-        [--prompts experiments/prompts/FILE.json ...]
+        [--prompts experiments/prompts/FILE.json ...] [--encoder DIR]
 
-Why: `encoders.evaluate` asks whether the reward tells expert windows from failure windows; a policy trained on
-the reward can still settle where the reward is higher than where it started but lower than the expert's.  This
-scores whole episodes the way the trainer does (`RewardConfig` windows, eq. 3 through `rewards.make`), at the
-trainer's camera and the encoder's resolution, for: the scripted expert, `hover` (above the object), `random`
-(smoothed random actions, like the trainer's seed frames) and `still` (zero action: the hand stays where reset put
-it), plus the frames of a trained policy's eval video (`train --video true` writes them at `--render_size`).
-Each episode is cut to the shortest one's frame count so that sums compare.  Rollouts: MetaWorld's own env.
-`--prompts` (repeatable) scores the same frames under other prompt libraries (the trainer's `--prompts`); "" is
-the shipped library.
+Why: `encoders.evaluate` asks whether the reward tells expert windows from failure windows; a policy trained on the
+reward can still settle where the reward is higher than where it started but lower than the expert's. This scores
+whole episodes the way the trainer does (`RewardConfig` windows, eq. 3 through `rewards.make`), at the trainer's
+camera and the encoder's resolution, for: the scripted expert, `hover` (above the object), `random` (smoothed random
+actions, like the trainer's seed frames), `still` (zero action: the hand stays where reset put it) and `stall` (the
+expert until the hand is at the object, then parked there: the near miss), plus the frames of a trained policy's
+eval video (`train --video true` writes them at `--render_size`). Each episode is cut to the shortest one's frame
+count so that sums compare. Rollouts: MetaWorld's own env. `--prompts` (repeatable) scores the same frames under
+other prompt libraries (the trainer's `--prompts`); "" is the shipped library.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import sys
 
 import numpy as np
 
-KINDS = ("expert", "hover", "random", "still")
+KINDS = ("expert", "hover", "random", "still", "stall")
 
 
 def video_frames(path: str) -> np.ndarray:
@@ -79,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                         "and reflections on (the trainer's frames before `render_shadows` defaulted to off)")
     parser.add_argument("--prompts", action="append", default=None, metavar="LIBRARY_JSON",
                         help="score under this prompt library's prompts for --task (repeatable; '' = the shipped one)")
+    parser.add_argument("--encoder", default="default",
+                        help="checkpoint folder, or a name under assets/encoders/ (the trainer's default: default)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 2:
@@ -89,7 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
-    encoder, params, folder = resolve_encoder("default")  # the trainer's default reward encoder
+    try:
+        encoder, params, folder = resolve_encoder(args.encoder)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     size = encoder_image_size(folder)
     libraries = args.prompts or [""]
     try:  # the prompts and videos first: a bad one fails before the rollouts

@@ -8,6 +8,7 @@ Every cross-package call of the trainer goes through here, so an interface chang
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Any, Callable
 
 import jax
@@ -116,10 +117,14 @@ def task_prompts(cfg: TrainConfig):
 
 
 def load_reward_encoder(name: str, prompts) -> tuple[Any, Any, str]:
-    """(encoder, params, description): shipped weights when the module's DEFAULT_DIR exists, else random
-    init (the small `default` encoder then gets the task prompts' words as its vocabulary)."""
-    from robocot_jax.encoders import get_encoder, load_encoder, shipped_weights
+    """(encoder, params, description): `name` a checkpoint folder (e.g. a candidate from `encoders.pretrain`), or
+    a registered encoder with its shipped weights when the module's DEFAULT_DIR exists, else random init (the
+    small `default` encoder then gets the task prompts' words as its vocabulary)."""
+    from robocot_jax.encoders import ENCODERS, get_encoder, load_checkpoint_folder, load_encoder, shipped_weights
 
+    if name not in ENCODERS and Path(name).is_dir():
+        encoder, params = load_checkpoint_folder(name)
+        return encoder, params, f"encoder checkpoint folder {name}"
     folder = shipped_weights(name)  # an unknown name raises, listing the registered encoders
     if folder is not None:
         encoder, params = load_encoder(name, str(folder))

@@ -33,8 +33,8 @@ import numpy as np
 
 from robocot_jax.encoders.corpus_captions import caption_tasks, vocabulary, window_kind
 from robocot_jax.encoders.corpus_render import INLINE, check_backend, render_episodes
-from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, STORED_FIELDS, Episode, episode_seed,
-                                                 make_policy, make_source, rollout, window_spans)
+from robocot_jax.encoders.corpus_rollout import (CAMERAS, EPISODE_KINDS, STORED_FIELDS, Episode, episode_index,
+                                                 episode_seed, make_policy, make_source, rollout, window_spans)
 from robocot_jax.utils.atomic import atomic_path
 
 SPLITS = ("heldout", "all")
@@ -127,7 +127,7 @@ def build_task(task: str, out: str, cfg: CorpusConfig) -> tuple[list[dict], list
                 rel = f"episodes/{task}/{kind}_{rep:03d}.npz"
                 episode = _stored_episode(Path(out) / rel, cfg)
                 if episode is None:
-                    seed = episode_seed(cfg.seed, task, rep * len(EPISODE_KINDS) + EPISODE_KINDS.index(kind))
+                    seed = episode_seed(cfg.seed, task, episode_index(kind, rep))
                     policy = make_policy(kind, task, np.random.default_rng(seed))
                     episode = rollout(sources[camera], policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every,
                                       render=inline)

@@ -2,7 +2,7 @@
 
 Vocabulary is data per object *family* (`assets/captions/<family>.json`: object/part nouns and, per mode, the
 progress/success/regress phrases), the task -> (family, mode) map is `tasks.json`, and the caption kinds shared by
-every family (approach, descend, grasp, progress, success, regress, away, hover, idle) plus paraphrase
+every family (approach, descend, grasp, progress, success, regress, stall, away, hover, idle) plus paraphrase
 synonyms are `phrases.json`.  Unseen tasks therefore share vocabulary with seen ones of the same family.
 
 `caption_window` reads only simulator state (hand and object positions, gripper opening, MetaWorld's
@@ -22,7 +22,7 @@ import numpy as np
 
 CAPTIONS_DIR = Path(__file__).resolve().parents[2] / "assets" / "captions"
 META_FILES = ("tasks.json", "phrases.json")
-KINDS = ("approach", "descend", "grasp", "progress", "success", "regress", "away", "hover", "idle")
+KINDS = ("approach", "descend", "grasp", "progress", "success", "regress", "stall", "away", "hover", "idle")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,6 +35,9 @@ class CaptionThresholds:
     hover_height: float = 0.05  # hand this far above the object ...
     hover_radius: float = 0.08  # ... and within this horizontally = hovering at its top
     closed: float = 0.7  # gripper opening (obs[3], 1 = open) below this = closed
+    still: float = 0.02  # hand ending less than this from where the window began (jitter included) ...
+    stall_near: float = 0.08  # ... within this of the object throughout = stall (a near miss, not contact)
+    closing: float = 0.2  # gripper opening falling by more than this over the window = a grasp, not a stall
     success_fraction: float = 0.5  # success flag on for at least this fraction of the window
 
 
@@ -121,10 +124,11 @@ def window_kind(
 ) -> str:
     """The caption kind of one window from per-step state traces (hand/obj `[T, 3]`, the rest `[T]`).
 
-    Rules, first match wins: success held -> "success"; object moved towards / away from its goal ->
-    "progress" / "regress"; hand closed on the object -> "grasp"; hand-object distance fell -> "approach"
-    ("descend" when mostly downward and already above the part); rose -> "away"; hand above the object
-    -> "hover"; otherwise "idle".
+    Rules, first match wins: success held -> "success"; object moved towards / away from its goal -> "progress" /
+    "regress"; hand near the object the whole window, barely moving, the gripper not closing -> "stall" (the near
+    miss: nearness without effect); hand closed on the object -> "grasp"; hand-object distance fell -> "approach"
+    ("descend" when mostly downward and already above the part); rose -> "away"; hand above the object -> "hover";
+    otherwise "idle".
     """
     th = thresholds
     hand, obj = np.asarray(hand, np.float64), np.asarray(obj, np.float64)
@@ -138,6 +142,10 @@ def window_kind(
         return "progress"
     if d_goal > th.progress:
         return "regress"
+    gripper = np.asarray(gripper, np.float64)
+    closing = gripper[0] - gripper[-1] > th.closing
+    if dist.max() < th.stall_near and np.linalg.norm(hand[-1] - hand[0]) < th.still and not closing:
+        return "stall"
     if gripper[-1] < th.closed and dist[-1] < th.near:
         return "grasp"
     rel = hand[-1] - obj[-1]

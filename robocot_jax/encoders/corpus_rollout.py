@@ -8,9 +8,11 @@ A source that also has `sim_state() -> dict` (the render backends' SimStates fie
 can roll out without rendering (`rollout(..., render=False)`): frames are then made afterwards, in one batch,
 by any `robocot_jax.envs.render_backends` backend (`corpus_render`).
 
-Behaviour policies (`EPISODE_KINDS`): the scripted expert, the expert with action noise, smoothed random
-actions, and three failures -- the expert with the gripper never closing, moving away from the object, and
-hovering above it.  Everything is deterministic given the seed.
+Behaviour policies (`EPISODE_KINDS`): the scripted expert, the expert with action noise, smoothed random actions,
+and four failures -- the expert with the gripper never closing, moving away from the object, hovering above it, and
+`stall`, a near miss: the expert until the hand reaches the object, then the hand parked there, still or jittering
+(the hack a policy trained on a reward that pays "approaches"/"goes down to" finds). Everything is deterministic
+given the seed.
 """
 
 from __future__ import annotations
@@ -26,10 +28,14 @@ import numpy as np
 from robocot_jax.encoders.corpus_captions import policy_overrides
 from robocot_jax.rewards.windows import window_bounds
 
-EPISODE_KINDS = ("expert", "noisy", "random", "nogrip", "away", "hover")
-FAILURE_KINDS = ("random", "nogrip", "away", "hover")  # episodes that are not meant to solve the task
+EPISODE_KINDS = ("expert", "noisy", "random", "nogrip", "away", "hover", "stall")
+FAILURE_KINDS = ("random", "nogrip", "away", "hover", "stall")  # episodes that are not meant to solve the task
+_SEEDED_KINDS = 6  # len(EPISODE_KINDS) when episode seeds were fixed: kinds added later must not move old seeds
 CAMERAS = ("corner", "corner2", "corner3")
 HAND, GRIP, OBJ = slice(0, 3), 3, slice(4, 7)
+STALL_REACH = 0.07  # metres: a `stall` episode parks the hand once it is this close to the object ...
+STALL_JITTER = (0.05, 0.5)  # ... and holds it there with action noise of a std drawn from this range per episode
+# (from still to an RL agent's exploration noise, which a trained policy parked near the object adds)
 
 
 class RolloutSource(Protocol):
@@ -160,7 +166,7 @@ def make_policy(kind: str, task: str, rng: np.random.Generator) -> Callable[[np.
     if kind not in EPISODE_KINDS:
         raise ValueError(f"episode kind must be one of {EPISODE_KINDS}; got {kind!r}")
     expert = expert_policy(task)
-    state = {"a": rng.uniform(-1, 1, 4)}
+    state = {"a": rng.uniform(-1, 1, 4), "parked": None}
 
     def toward(obs: np.ndarray, point: np.ndarray, gain: float = 10.0) -> np.ndarray:
         return np.clip(gain * (point - obs[HAND]), -1.0, 1.0)
@@ -176,9 +182,15 @@ def make_policy(kind: str, task: str, rng: np.random.Generator) -> Callable[[np.
         if kind == "hover":
             target = obs[OBJ] + np.array([0.0, 0.0, 0.15])
             return np.append(toward(obs, target) + 0.1 * rng.normal(size=3), -1.0).clip(-1, 1)
+        if state["parked"] is not None:  # stall, after reaching: hold the spot, keep the gripper as it was
+            jitter = state["jitter"] * rng.normal(size=3)
+            return np.append(toward(obs, state["parked"]) + jitter, state["grip"]).clip(-1, 1)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             action = np.asarray(expert.get_action(obs), np.float64).clip(-1.0, 1.0)
+        if kind == "stall" and np.linalg.norm(obs[HAND] - obs[OBJ]) < STALL_REACH:
+            state["parked"], state["grip"] = obs[HAND].copy(), action[3]
+            state["jitter"] = rng.uniform(*STALL_JITTER)
         if kind == "noisy":
             action[:3] = np.clip(action[:3] + 0.5 * rng.normal(size=3), -1.0, 1.0)
         elif kind == "nogrip":
@@ -239,6 +251,17 @@ def rollout(source: RolloutSource, policy: Callable, *, seed: int, steps: int, f
         o2t[0] = o2t[1]  # reset returns no info; the first step's distance stands in
     sim = {k: np.stack([s[k] for s in sims]) for k in sims[0]} if sims else None
     return Episode(frames.astype(np.uint8), hand, obj, grip, o2t, succ, rew, sim)
+
+
+def episode_index(kind: str, rep: int) -> int:
+    """The `episode_seed` index of repetition `rep` of behaviour `kind`: `rep * 6 + position` for the first six
+    kinds (the seeds every corpus and report so far used), a separate range for kinds added since."""
+    if kind not in EPISODE_KINDS:
+        raise ValueError(f"episode kind must be one of {EPISODE_KINDS}; got {kind!r}")
+    position = EPISODE_KINDS.index(kind)
+    if position < _SEEDED_KINDS:
+        return rep * _SEEDED_KINDS + position
+    return (position - _SEEDED_KINDS + 1) * 1_000_000 + rep
 
 
 def episode_seed(seed: int, task: str, index: int) -> int:

@@ -10,9 +10,10 @@ Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failur
   prompts, negatives = its failure prompts);
 - roboclip: similarity of the window clip with the task instruction (RoboCLIP's score, per window);
 - clip: VLM-RM's reward (α = 0: cosine with the success description) on the window embedding.
-AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUROC against each failure kind
-alone (`auroc_robocot_vs_<kind>`, a diagnostic).  Spearman: per-step reward (each step gets its window's
-reward) against MetaWorld's dense reward along the expert episodes.
+AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUROC against each failure kind alone
+(`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss),
+which are rolled out and reported alone but kept out of the pooled AUROC so that it stays comparable. Spearman:
+per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the expert episodes.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ import numpy as np
 from scipy.stats import rankdata, spearmanr
 
 from robocot_jax.encoders.corpus import resolve_tasks
-from robocot_jax.encoders.corpus_rollout import (EPISODE_KINDS, STORED_FIELDS, Episode, episode_seed, make_policy,
-                                                 make_source, rollout)
+from robocot_jax.encoders.corpus_rollout import (EPISODE_KINDS, STORED_FIELDS, Episode, episode_index, episode_seed,
+                                                 make_policy, make_source, rollout)
 from robocot_jax.utils.atomic import atomic_path
 
 POSITIVE_KIND = "expert"
@@ -54,6 +55,20 @@ class EvalConfig:
     seed: int = 1  # the corpus uses 0 by default
     window: int = 30
     stride: int = 16
+    diagnostic_kinds: str = "stall"  # comma list of corpus_rollout.EPISODE_KINDS scored alone, not pooled
+
+    def __post_init__(self) -> None:
+        bad = [k for k in self.diagnostics() if k not in EPISODE_KINDS or k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)]
+        if bad:
+            raise ValueError(f"diagnostic_kinds must be episode kinds other than {POSITIVE_KIND} and "
+                             f"{', '.join(FAILURE_EVAL_KINDS)} (from {EPISODE_KINDS}); got {bad}")
+
+    def diagnostics(self) -> tuple[str, ...]:
+        return tuple(k for k in self.diagnostic_kinds.split(",") if k)
+
+    def kinds(self) -> tuple[str, ...]:
+        """Every kind rolled out: the expert, the pooled failures, the diagnostics."""
+        return (POSITIVE_KIND, *FAILURE_EVAL_KINDS, *self.diagnostics())
 
 
 def auroc(positive: np.ndarray, negative: np.ndarray) -> float:
@@ -74,10 +89,10 @@ def task_rollouts(task: str, size: int, cfg: EvalConfig) -> dict[str, list[Episo
     source = make_source(cfg.source, task, size, cfg.camera)
     out: dict[str, list[Episode]] = {}
     try:
-        for kind in (POSITIVE_KIND, *FAILURE_EVAL_KINDS):
+        for kind in cfg.kinds():
             out[kind] = []
             for rep in range(cfg.episodes):
-                seed = episode_seed(cfg.seed, task, rep * len(EPISODE_KINDS) + EPISODE_KINDS.index(kind))
+                seed = episode_seed(cfg.seed, task, episode_index(kind, rep))
                 policy = make_policy(kind, task, np.random.default_rng(seed))
                 out[kind].append(rollout(source, policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every))
     finally:
@@ -94,7 +109,7 @@ def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = N
     if path.is_file():
         with np.load(path) as data:
             return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in STORED_FIELDS}) for i in range(cfg.episodes)]
-                    for kind in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)}
+                    for kind in cfg.kinds()}
     episodes = task_rollouts(task, size, cfg)
     arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in episodes.items() for i, e in enumerate(eps) for f in STORED_FIELDS}
     with atomic_path(path, suffix=".npz") as tmp:  # never leave a half-written cache file
@@ -154,18 +169,19 @@ def window_scores(per_step: np.ndarray, stride: int) -> np.ndarray:
 
 def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]], cfg: EvalConfig,
                   prompts=None) -> dict[str, Any]:
-    kinds = [POSITIVE_KIND, *FAILURE_EVAL_KINDS]
+    kinds = cfg.kinds()
     flat = [e for k in kinds for e in episodes[k]]
     scores = score_episodes(encoder, params, task, flat, cfg, prompts)
     n_pos = len(episodes[POSITIVE_KIND])
     dense = np.concatenate([e.reward[1:] for e in episodes[POSITIVE_KIND]])
     row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([e.success[-1] for e in episodes[POSITIVE_KIND]]))}
+    n_pooled = sum(len(episodes[k]) for k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS))
     for name, s in scores.items():
-        row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:], cfg.stride))
+        row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:n_pooled], cfg.stride))
         rho = spearmanr(s[:n_pos, 1:].ravel(), dense).statistic
         row[f"spearman_{name}"] = None if np.isnan(rho) else float(rho)
     lo = n_pos
-    for kind in FAILURE_EVAL_KINDS:  # which failure the RoboCoT reward confuses with the expert (diagnostic)
+    for kind in kinds[1:]:  # which failure the RoboCoT reward confuses with the expert (diagnostic)
         hi = lo + len(episodes[kind])
         row[f"auroc_robocot_vs_{kind}"] = auroc(window_scores(scores["robocot"][:n_pos], cfg.stride),
                                                 window_scores(scores["robocot"][lo:hi], cfg.stride))
@@ -188,14 +204,13 @@ def markdown_table(rows: Sequence[dict]) -> str:
 
 def resolve_encoder(spec: str):
     """(Encoder, params, folder) from a checkpoint folder or a name under assets/encoders/."""
-    from robocot_jax.encoders import load_encoder
+    from robocot_jax.encoders import load_checkpoint_folder
     from robocot_jax.encoders.small import DEFAULT_DIR
 
     folder = Path(spec) if Path(spec).is_dir() else DEFAULT_DIR.parent / spec
     if not (folder / "config.json").is_file():
         raise ValueError(f"--encoder must be a checkpoint folder or a name under {DEFAULT_DIR.parent}; got {spec!r}")
-    registry_name = json.loads((folder / "config.json").read_text())["encoder"]
-    encoder, params = load_encoder(registry_name, str(folder))
+    encoder, params = load_checkpoint_folder(folder)
     return encoder, params, folder
 
 
@@ -243,7 +258,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     setup_rendering()
     enable_compilation_cache()
-    cfg = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
+    try:
+        cfg = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if args.write_card and args.prompts:
         print("error: --write-card records the shipped prompts' quality; drop --prompts", file=sys.stderr)
         return 2

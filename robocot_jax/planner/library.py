@@ -1,10 +1,10 @@
 """The RoboCoT prompt library: per-task sub-goal, failure and success prompts, versioned and schema-checked.
 
-Data lives in `assets/prompts/library.json` (schema version `SCHEMA_VERSION`). Each task entry holds the
-coarse instruction, 3-5 chain-of-thought sub-goal prompts (the positives z+ of paper eq. 3), 2-3 failure
-prompts (the negatives z-), the success-judge description, and its provenance (`source`: "hand-written"
-or "vlm:<model>"). `validate_entry` is the one schema check, used for the file and for VLM answers alike,
-so a bad entry fails with the task name and the field.
+Data lives in `assets/prompts/library.json` (schema version `SCHEMA_VERSION`). Each task entry holds the coarse
+instruction, 3-5 chain-of-thought sub-goal prompts (the positives z+ of paper eq. 3), 2-4 failure prompts (the
+negatives z-; the VLM template asks for 2-3), the success-judge description, and its provenance (`source`:
+"hand-written" or "vlm:<model>"). `validate_entry` is the one schema check, used for the file and for VLM answers
+alike, so a bad entry fails with the task name and the field.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ LIBRARY_PATH = ASSETS_DIR / "library.json"
 TEMPLATES_DIR = ASSETS_DIR / "templates"
 
 SUBGOALS_RANGE = (3, 5)
-FAILURES_RANGE = (2, 3)
+FAILURES_RANGE = (2, 4)  # "a few" (the paper); 4 leaves room for a near-miss failure beside the VLM's 2-3
 # S3D's text tower reads at most 16 tokens; longer prompts would be cut silently.
 MAX_WORDS = 16
 _REQUIRED = ("instruction", "subgoals", "failures", "success", "source")

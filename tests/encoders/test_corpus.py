@@ -12,14 +12,14 @@ from corpus_testkit import TINY_CORPUS, TINY_TASKS, tiny_corpus
 from robocot_jax.encoders import corpus
 from robocot_jax.encoders.corpus_captions import (KINDS, caption_tasks, paraphrase, synonym_groups, vocabulary,
                                                   window_kind)
-from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, expert_policy, window_spans
+from robocot_jax.encoders.corpus_rollout import EPISODE_KINDS, episode_index, expert_policy, window_spans
 
 T = 8
 
 
 def trace(hand_from, hand_to, obj=(0.0, 0.6, 0.1), grip=1.0, o2t=(0.2, 0.2), success=0.0):
     hand = np.linspace(hand_from, hand_to, T)
-    return dict(hand=hand, obj=np.tile(obj, (T, 1)), gripper=np.full(T, grip),
+    return dict(hand=hand, obj=np.tile(obj, (T, 1)), gripper=np.linspace(*np.broadcast_to(grip, 2), T),
                 obj_to_target=np.linspace(*o2t, T), success=np.full(T, success))
 
 
@@ -29,7 +29,11 @@ def trace(hand_from, hand_to, obj=(0.0, 0.6, 0.1), grip=1.0, o2t=(0.2, 0.2), suc
     (trace((0.1, 0.6, 0.2), (0.3, 0.6, 0.3)), "away"),
     (trace((0.0, 0.6, 0.25), (0.0, 0.6, 0.25)), "hover"),
     (trace((0.3, 0.6, 0.1), (0.3, 0.6, 0.1)), "idle"),
-    (trace((0.0, 0.6, 0.11), (0.0, 0.6, 0.11), grip=0.3), "grasp"),
+    (trace((0.0, 0.6, 0.11), (0.0, 0.6, 0.11), grip=(1.0, 0.3)), "grasp"),  # closing on it
+    (trace((0.0, 0.65, 0.11), (0.0, 0.6, 0.11), grip=0.3), "grasp"),  # closed, still moving onto it
+    (trace((0.0, 0.6, 0.11), (0.0, 0.6, 0.11), grip=0.3), "stall"),  # closed on it, nothing moves
+    (trace((0.0, 0.66, 0.1), (0.0, 0.665, 0.1)), "stall"),  # parked 6 cm from it
+    (trace((0.0, 0.7, 0.1), (0.0, 0.7, 0.1)), "idle"),  # parked 10 cm from it
     (trace((0.0, 0.6, 0.11), (0.0, 0.5, 0.11), o2t=(0.2, 0.1)), "progress"),
     (trace((0.0, 0.6, 0.11), (0.0, 0.7, 0.11), o2t=(0.1, 0.2)), "regress"),
     (trace((0.0, 0.6, 0.11), (0.0, 0.6, 0.11), o2t=(0.01, 0.01), success=1.0), "success"),
@@ -76,6 +80,32 @@ def test_task_specs():
     assert corpus.resolve_tasks("reach-v3,push-v3") == ("reach-v3", "push-v3")
     with pytest.raises(ValueError, match="bogus-v3"):
         corpus.resolve_tasks("reach-v3,bogus-v3")
+
+
+def test_episode_seeds_of_the_first_six_kinds_never_move():
+    # corpora and reports built before `stall` existed keep their episodes: kind k, repetition r -> index 6r + k
+    first = ("expert", "noisy", "random", "nogrip", "away", "hover")
+    assert EPISODE_KINDS[:6] == first
+    assert [episode_index(k, r) for r in range(3) for k in first] == list(range(18))
+    later = {episode_index(k, r) for k in EPISODE_KINDS[6:] for r in range(1000)}
+    assert len(later) == 1000 * len(EPISODE_KINDS[6:]) and min(later) > 6 * 1000
+    with pytest.raises(ValueError, match="episode kind must be one of"):
+        episode_index("parked", 0)
+
+
+def test_stall_episodes_park_the_hand_at_the_object_and_are_captioned_so():
+    from robocot_jax.encoders.corpus_rollout import make_policy, make_source, rollout
+
+    source = make_source("metaworld", "drawer-open-v3", 32, "corner", render=False)
+    try:
+        ep = rollout(source, make_policy("stall", "drawer-open-v3", np.random.default_rng(1)), seed=5, steps=160,
+                     frame_every=2, render=False)
+    finally:
+        source.close()
+    kinds = [window_kind(ep.hand[a:b], ep.obj[a:b], ep.gripper[a:b], ep.obj_to_target[a:b], ep.success[a:b])
+             for a, b in window_spans(len(ep.hand), 30, 8)]
+    assert ep.success.max() == 0 and kinds[-1] == "stall" and {"approach", "descend"} & set(kinds[:6])
+    assert np.linalg.norm(ep.hand[-20:] - ep.obj[-20:], axis=1).max() < 0.08  # parked, jittering, not leaving
 
 
 def test_window_spans_follow_the_reward_windows():

@@ -26,6 +26,16 @@ def test_auroc_matches_pairwise_count():
         evaluate.auroc([], [1.0])
 
 
+def test_diagnostic_kinds_must_be_other_episode_kinds(capsys):
+    assert evaluate.EvalConfig().kinds() == ("expert", "away", "hover", "random", "stall")
+    assert evaluate.EvalConfig(diagnostic_kinds="").kinds() == ("expert", "away", "hover", "random")
+    for bad in ("hover", "parked"):
+        with pytest.raises(ValueError, match=f"diagnostic_kinds must be episode kinds .* got \\['{bad}'\\]"):
+            evaluate.EvalConfig(diagnostic_kinds=f"stall,{bad}")
+    assert evaluate.main(["--diagnostic-kinds", "expert"]) == 2
+    assert "diagnostic_kinds must be" in capsys.readouterr().err
+
+
 def test_markdown_table_counts_tasks_over_target():
     rows = [{"task": f"t{i}", **{f"auroc_{s}": a for s in evaluate.SCORES},
              **{f"spearman_{s}": None for s in evaluate.SCORES}} for i, a in enumerate((0.9, 0.5, 0.8))]
@@ -47,7 +57,7 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     for score in evaluate.SCORES:
         assert 0.0 <= row[f"auroc_{score}"] <= 1.0
         assert row[f"spearman_{score}"] is None or -1.0 <= row[f"spearman_{score}"] <= 1.0
-    assert all(0.0 <= row[f"auroc_robocot_vs_{k}"] <= 1.0 for k in evaluate.FAILURE_EVAL_KINDS)
+    assert all(0.0 <= row[f"auroc_robocot_vs_{k}"] <= 1.0 for k in (*evaluate.FAILURE_EVAL_KINDS, "stall"))
     # the pooled AUROC is the failure kinds' AUROCs weighted by their window counts (equal counts here)
     per_kind = np.mean([row[f"auroc_robocot_vs_{k}"] for k in evaluate.FAILURE_EVAL_KINDS])
     assert row["auroc_robocot"] == pytest.approx(per_kind)

@@ -62,8 +62,8 @@ def test_pretrain_config_rejects_bad_values():
         PretrainConfig(time_limit=-1.0)
     with pytest.raises(ValueError, match="group must be >= 1 and divide batch=64"):
         PretrainConfig(batch=64, group=6)
-    with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 4\\]"):
-        PretrainConfig(failure_negatives=5)
+    with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 5\\]"):
+        PretrainConfig(failure_negatives=6)
 
 
 def test_grouped_batches_draw_whole_groups_from_one_task(tmp_path_factory):
@@ -97,8 +97,8 @@ def test_failure_negatives_add_each_groups_failure_captions(tmp_path_factory):
             # a wording of some failure kind, whose id is that kind's canonical caption's (the rows' id where a row has it)
             assert i in {batches.text_ids[w[0]] for w in wordings if text in w}
         assert len(set(extra_ids)) == 3  # distinct failure kinds
-    with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 4\\]"):
-        batches.sample(np.random.default_rng(2), 8, group=4, failure_negatives=5)
+    with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 5\\]"):
+        batches.sample(np.random.default_rng(2), 8, group=4, failure_negatives=6)
 
 
 def test_batches_resample_like_rewards_and_hide_nouns(tmp_path_factory):
@@ -131,6 +131,7 @@ def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tm
     emb = encoder.encode_text(params, jnp.asarray(encoder.tokenize(["the robot hand moves towards the target"])))
     assert emb.shape == (1, TINY_ENCODER.embed_dim) and bool(jnp.all(jnp.isfinite(emb)))
     assert (out / "loss.png").stat().st_size > 0 and "heldout" in (out / "card.md").read_text()
+    assert "--kinds expert,noisy,random,nogrip,away,hover,stall --workers K" in (out / "card.md").read_text()
     # resume: a longer run continues from the saved step instead of starting over
     more = pretrain(folder, out, PretrainConfig(**{**cfg.__dict__, "steps": 5}), work_dir=work,
                     encoder_config=TINY_ENCODER, progress=False)
@@ -143,6 +144,15 @@ def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tm
                    encoder_config=TINY_ENCODER, progress=False)
     assert cut["steps_done"] == 6 and cut["resumed_from"] == 5
     assert json.loads((out / "train_info.json").read_text())["steps_done"] == 6
+    # any checkpoint folder loads by its config.json (evaluate --encoder DIR, train --encoder DIR)
+    from robocot_jax.agents.adapters import load_reward_encoder
+    from robocot_jax.encoders import load_checkpoint_folder
+
+    again, again_params = load_checkpoint_folder(out)
+    np.testing.assert_array_equal(again.tokenize(["the target"]), encoder.tokenize(["the target"]))
+    assert "checkpoint folder" in load_reward_encoder(str(out), None)[2]
+    with pytest.raises(ValueError, match="has no config.json"):
+        load_checkpoint_folder(work / "nothing_here")
     # tampering with the shipped weights is caught on load
     blob = bytearray((out / "params.safetensors").read_bytes())
     blob[-1] ^= 1

@@ -29,3 +29,20 @@ def test_a_bad_prompt_file_fails_before_the_rollouts(tmp_path, capsys):
     bad.write_text("{}")
     assert reward_of_behaviours.main(["--prompts", str(bad)]) == 2
     assert "schema_version" in capsys.readouterr().err
+
+
+def test_a_bad_encoder_folder_fails_with_a_clear_error(tmp_path, capsys):
+    assert reward_of_behaviours.main(["--encoder", str(tmp_path)]) == 2
+    assert "--encoder must be a checkpoint folder" in capsys.readouterr().err
+
+
+def test_the_stall_variant_adds_each_paper_tasks_stall_caption_as_a_failure():
+    from robocot_jax.encoders.corpus_captions import vocabulary
+    from robocot_jax.planner.library import get_prompts, load_library
+
+    variant = Path(__file__).resolve().parents[2] / "experiments/prompts/stall/paper10.json"
+    paper = load_library().paper_tasks
+    for task in paper:
+        shipped, stall = get_prompts(task), get_prompts(task, str(variant))
+        assert stall.failures == (*shipped.failures, vocabulary(task).captions("stall")[0]), task
+        assert stall.subgoals == shipped.subgoals and stall.success == shipped.success, task

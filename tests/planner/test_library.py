@@ -44,7 +44,9 @@ def test_soccer_matches_the_papers_public_prompts():
 @pytest.mark.parametrize("mutate, expected", [
     (lambda e: e.pop("success"), "task 'drawer-close-v3': missing field 'success'"),
     (lambda e: e.update(subgoals=["only one"]), "task 'drawer-close-v3': field 'subgoals' must be a list of 3-5"),
-    (lambda e: e.update(failures="not a list"), "task 'drawer-close-v3': field 'failures' must be a list of 2-3"),
+    (lambda e: e.update(failures="not a list"), "task 'drawer-close-v3': field 'failures' must be a list of 2-4"),
+    (lambda e: e.update(failures=[f"the hand fails in way {i}" for i in range(5)]),
+     "task 'drawer-close-v3': field 'failures' must be a list of 2-4"),
     (lambda e: e["failures"].__setitem__(0, ""), "task 'drawer-close-v3': field 'failures[0]' must be a non-empty"),
     (lambda e: e.update(success="word " * 17), "task 'drawer-close-v3': field 'success' has 17 words"),
     (lambda e: e.update(source="gpt"), "task 'drawer-close-v3': field 'source' must be 'hand-written' or 'vlm:"),

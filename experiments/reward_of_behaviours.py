@@ -2,7 +2,7 @@
 
     python -m experiments.reward_of_behaviours --task button-press-topdown-v3 \
         --video runs/NAME/videos/eval_00061000.gif [--episodes 2] [--steps 500] [--camera corner2] [--json] \
-        [--prompts experiments/prompts/FILE.json ...] [--encoder DIR]
+        [--prompts experiments/prompts/FILE.json ...] [--encoder DIR ...]
 
 Why: `encoders.evaluate` asks whether the reward tells expert windows from failure windows; a policy trained on the
 reward can still settle where the reward is higher than where it started but lower than the expert's. This scores
@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -79,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
                         "and reflections on (the trainer's frames before `render_shadows` defaulted to off)")
     parser.add_argument("--prompts", action="append", default=None, metavar="LIBRARY_JSON",
                         help="score under this prompt library's prompts for --task (repeatable; '' = the shipped one)")
-    parser.add_argument("--encoder", default="default",
-                        help="checkpoint folder, or a name under assets/encoders/ (the trainer's default: default)")
+    parser.add_argument("--encoder", action="append", default=None,
+                        help="checkpoint folder, or a name under assets/encoders/ (repeatable; default: default, the "
+                             "trainer's); every encoder scores the same frames")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 2:
@@ -92,11 +94,14 @@ def main(argv: list[str] | None = None) -> int:
 
     setup_rendering()
     try:
-        encoder, params, folder = resolve_encoder(args.encoder)
+        encoders = [resolve_encoder(spec) for spec in args.encoder or ["default"]]
+        sizes = {encoder_image_size(folder) for _, _, folder in encoders}
+        if len(sizes) > 1:
+            raise ValueError(f"the encoders take different frame sizes {sorted(sizes)}; score them in separate runs")
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    size = encoder_image_size(folder)
+    (size,) = sizes
     libraries = args.prompts or [""]
     try:  # the prompts and videos first: a bad one fails before the rollouts
         prompt_sets = [get_prompts(args.task, library) for library in libraries]
@@ -115,17 +120,19 @@ def main(argv: list[str] | None = None) -> int:
     t = min(len(c) for c in clips)
     clips = np.stack([c[:t] for c in clips])
     rows = []
-    for library, prompts in zip(libraries, prompt_sets):
-        sums = robocot_episode_rewards(args.task, clips, encoder, params, prompts)
-        rows += [{"prompts": library, "episode": n, "frames": t, "robocot_reward_sum": round(float(s), 2),
-                  "metaworld_success": ok} for n, s, ok in zip(names, sums, success)]
-    report = {"task": args.task, "camera": args.camera, "size": size, "shadows": args.shadows, "encoder": str(folder),
-              "rows": rows}
+    for encoder, params, folder in encoders:
+        for library, prompts in zip(libraries, prompt_sets):
+            sums = robocot_episode_rewards(args.task, clips, encoder, params, prompts)
+            rows += [{"encoder": str(folder), "prompts": library, "episode": n, "frames": t,
+                      "robocot_reward_sum": round(float(s), 2), "metaworld_success": ok}
+                     for n, s, ok in zip(names, sums, success)]
+    report = {"task": args.task, "camera": args.camera, "size": size, "shadows": args.shadows,
+              "encoders": [str(folder) for _, _, folder in encoders], "rows": rows}
     if args.json:
         print(json.dumps(report))
     else:
         for r in rows:
-            print(f"{r['prompts'] or 'shipped':30s} {r['episode']:40s} robocot sum {r['robocot_reward_sum']:8.2f}  "
+            print(f"{Path(r['encoder']).name:16s} {r['prompts'] or 'shipped':30s} {r['episode']:40s} robocot sum {r['robocot_reward_sum']:8.2f}  "
                   f"success {r['metaworld_success']}")
     return 0
 

@@ -22,6 +22,7 @@ def test_each_prompt_library_scores_the_same_episodes(capsys):
     assert list(by_library[""]) == [f"{kind}0" for kind in reward_of_behaviours.KINDS]
     assert by_library[""] != by_library[variant]  # other prompts, other reward of the same frames
     assert all(0 <= row["robocot_reward_sum"] <= row["frames"] for row in report["rows"])  # per frame in [0, 1]
+    assert {row["encoder"] for row in report["rows"]} == set(report["encoders"]) and len(report["encoders"]) == 1
 
 
 def test_a_bad_prompt_file_fails_before_the_rollouts(tmp_path, capsys):

@@ -28,13 +28,13 @@ KINDS = ("expert", "hover", "random", "still", "stall")
 
 
 def video_frames(path: str) -> np.ndarray:
-    """uint8 [T, H, W, 3] of a GIF written by the trainer (`write_video` writes GIF where ffmpeg is absent)."""
-    from PIL import Image, ImageSequence
+    """uint8 [T, H, W, 3] of a GIF written by the trainer (`write_video` writes GIF where ffmpeg is absent), merged
+    identical frames expanded again (`read_gif_frames`)."""
+    from robocot_jax.utils.video import read_gif_frames
 
     if not path.lower().endswith(".gif"):
         raise ValueError(f"--video must be a .gif (PIL reads no MP4); got {path!r}")
-    with Image.open(path) as im:
-        return np.stack([np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)])
+    return read_gif_frames(path)
 
 
 def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: int, seed: int,

@@ -1,4 +1,7 @@
-"""Write uint8 frames [T, H, W, 3] as MP4 (imageio-ffmpeg installed) or GIF (Pillow) otherwise."""
+"""Write uint8 frames [T, H, W, 3] as MP4 (imageio-ffmpeg installed) or GIF (Pillow) otherwise; read such a GIF back.
+
+Pillow merges identical consecutive GIF frames into one frame of the summed duration (a parked hand gives long
+runs of them), so GIF frames carry their duration in milliseconds and `read_gif_frames` expands them again."""
 
 from __future__ import annotations
 
@@ -28,5 +31,18 @@ def write_video(path_without_suffix: str | Path, frames: np.ndarray, fps: int = 
         imageio.mimwrite(path, list(frames), fps=fps, macro_block_size=1)
     else:
         path = Path(f"{path_without_suffix}.gif")
-        imageio.mimwrite(path, list(frames), duration=1.0 / fps, loop=0)
+        imageio.mimwrite(path, list(frames), duration=1000.0 / fps, loop=0)  # Pillow reads milliseconds
     return path
+
+
+def read_gif_frames(path: str | Path, fps: int = 20) -> np.ndarray:
+    """uint8 [T, H, W, 3] of a `write_video` GIF, each stored frame repeated duration / (1000 / fps) times (merged
+    duplicates restored).  GIFs written before durations were stored (duration 0) come back as stored."""
+    from PIL import Image, ImageSequence
+
+    frames = []
+    with Image.open(path) as im:
+        for frame in ImageSequence.Iterator(im):
+            repeats = max(1, round((frame.info.get("duration") or 0) * fps / 1000.0))
+            frames += [np.asarray(frame.convert("RGB"))] * repeats
+    return np.stack(frames)

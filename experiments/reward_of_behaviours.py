@@ -132,8 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(report))
     else:
         for r in rows:
-            print(f"{Path(r['encoder']).name:16s} {r['prompts'] or 'shipped':30s} {r['episode']:40s} robocot sum {r['robocot_reward_sum']:8.2f}  "
-                  f"success {r['metaworld_success']}")
+            print(f"{Path(r['encoder']).name:16s} {r['prompts'] or 'shipped':30s} {r['episode']:40s} "
+                  f"robocot sum {r['robocot_reward_sum']:8.2f}  success {r['metaworld_success']}")
     return 0
 
 

@@ -19,7 +19,10 @@ def has_ffmpeg() -> bool:
         return False
 
 
-def write_video(path_without_suffix: str | Path, frames: np.ndarray, fps: int = 20) -> Path:
+FPS = 20  # frames per second of the videos written, and the frame duration `read_gif_frames` counts in
+
+
+def write_video(path_without_suffix: str | Path, frames: np.ndarray, fps: int = FPS) -> Path:
     """Returns the written path (suffix .mp4 or .gif)."""
     import imageio.v2 as imageio
 
@@ -35,7 +38,7 @@ def write_video(path_without_suffix: str | Path, frames: np.ndarray, fps: int = 
     return path
 
 
-def read_gif_frames(path: str | Path, fps: int = 20) -> np.ndarray:
+def read_gif_frames(path: str | Path, fps: int = FPS) -> np.ndarray:
     """uint8 [T, H, W, 3] of a `write_video` GIF, each stored frame repeated duration / (1000 / fps) times (merged
     duplicates restored).  GIFs written before durations were stored (duration 0) come back as stored."""
     from PIL import Image, ImageSequence

@@ -14,6 +14,10 @@ AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUR
 (`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss),
 which are rolled out and reported alone but kept out of the pooled AUROC so that it stays comparable. Spearman:
 per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the expert episodes.
+Whole episodes (what a policy trained on the reward maximises): each episode's mean per-step RoboCoT reward; the
+expert's mean over its episodes against the best other kind's (every kind rolled out, diagnostics included:
+`episode_margin_robocot`, > 0 when the expert earns most) and the AUROC of expert episodes against all others
+(`episode_auroc_robocot`). A window AUROC can be high while a near miss out-earns the expert over an episode.
 """
 
 from __future__ import annotations
@@ -186,7 +190,25 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
         row[f"auroc_robocot_vs_{kind}"] = auroc(window_scores(scores["robocot"][:n_pos], cfg.stride),
                                                 window_scores(scores["robocot"][lo:hi], cfg.stride))
         lo = hi
+    row.update(episode_scores(scores["robocot"], [(k, len(episodes[k])) for k in kinds]))
     return row
+
+
+def episode_scores(per_step: np.ndarray, counts: Sequence[tuple[str, int]]) -> dict[str, Any]:
+    """Whole-episode RoboCoT scores from per-step rewards `[N, T]` whose rows are `counts` ((kind, episodes), the
+    expert first): each kind's mean per-step reward, the best other kind (`episode_rival`), the expert's margin over
+    it and the AUROC of expert episodes against all the others."""
+    per_episode = per_step.mean(axis=1)
+    kind_of = np.repeat([k for k, _ in counts], [n for _, n in counts])
+    if len(kind_of) != len(per_episode) or counts[0][0] != POSITIVE_KIND or len(counts) < 2:
+        raise ValueError(f"counts must list {POSITIVE_KIND} first, then other kinds, {len(per_episode)} episodes in "
+                         f"all; got {list(counts)}")
+    means = {k: float(per_episode[kind_of == k].mean()) for k, _ in counts}
+    rival = max((k for k, _ in counts[1:]), key=means.__getitem__)
+    expert = kind_of == POSITIVE_KIND
+    return {"episode_robocot": means, "episode_rival": rival,
+            "episode_margin_robocot": means[POSITIVE_KIND] - means[rival],
+            "episode_auroc_robocot": auroc(per_episode[expert], per_episode[~expert])}
 
 
 def markdown_table(rows: Sequence[dict]) -> str:
@@ -199,6 +221,14 @@ def markdown_table(rows: Sequence[dict]) -> str:
                      + " | ".join(fmt(r[f"spearman_{s}"]) for s in SCORES) + " |")
     hits = sum(r["auroc_robocot"] >= TARGET_AUROC for r in rows)
     lines.append(f"\nRoboCoT AUROC >= {TARGET_AUROC} on {hits}/{len(rows)} tasks (target: >= {TARGET_TASKS} of 10).")
+    lines += ["", "Whole episodes, mean per-step RoboCoT reward:", "",
+              "| task | expert | best other kind | margin | episode AUROC |", "|---|---|---|---|---|"]
+    for r in rows:
+        means, rival = r["episode_robocot"], r["episode_rival"]
+        lines.append(f"| {r['task']} | {means[POSITIVE_KIND]:.3f} | {rival} {means[rival]:.3f} | "
+                     f"{r['episode_margin_robocot']:+.3f} | {r['episode_auroc_robocot']:.2f} |")
+    first = sum(r["episode_margin_robocot"] > 0 for r in rows)
+    lines.append(f"\nThe expert earns the most per episode on {first}/{len(rows)} tasks.")
     return "\n".join(lines)
 
 

@@ -36,11 +36,25 @@ def test_diagnostic_kinds_must_be_other_episode_kinds(capsys):
     assert "diagnostic_kinds must be" in capsys.readouterr().err
 
 
+def test_episode_scores_name_the_kind_that_out_earns_the_expert():
+    per_step = np.array([[0.5, 0.7], [0.6, 0.6], [0.1, 0.1], [0.9, 0.7], [0.5, 0.5]])  # expert x2, away, stall x2
+    out = evaluate.episode_scores(per_step, [("expert", 2), ("away", 1), ("stall", 2)])
+    assert out["episode_robocot"] == pytest.approx({"expert": 0.6, "away": 0.1, "stall": 0.65})
+    assert out["episode_rival"] == "stall" and out["episode_margin_robocot"] == pytest.approx(-0.05)
+    assert out["episode_auroc_robocot"] == pytest.approx(brute_auroc([0.6, 0.6], [0.1, 0.8, 0.5]))
+    for bad in ([("expert", 2), ("away", 1)], [("away", 1), ("expert", 2), ("stall", 2)], [("expert", 5)]):
+        with pytest.raises(ValueError, match="counts must list expert first"):
+            evaluate.episode_scores(per_step, bad)
+
+
 def test_markdown_table_counts_tasks_over_target():
     rows = [{"task": f"t{i}", **{f"auroc_{s}": a for s in evaluate.SCORES},
-             **{f"spearman_{s}": None for s in evaluate.SCORES}} for i, a in enumerate((0.9, 0.5, 0.8))]
+             **{f"spearman_{s}": None for s in evaluate.SCORES},
+             **evaluate.episode_scores(np.array([[a], [0.7]]), [("expert", 1), ("hover", 1)])}
+            for i, a in enumerate((0.9, 0.5, 0.8))]
     table = evaluate.markdown_table(rows)
     assert "on 2/3 tasks" in table and "| t1 | 0.50 |" in table and "n/a" in table
+    assert "| t1 | 0.500 | hover 0.700 | -0.200 | 0.00 |" in table and "most per episode on 2/3 tasks" in table
 
 
 def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monkeypatch):
@@ -61,6 +75,9 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     # the pooled AUROC is the failure kinds' AUROCs weighted by their window counts (equal counts here)
     per_kind = np.mean([row[f"auroc_robocot_vs_{k}"] for k in evaluate.FAILURE_EVAL_KINDS])
     assert row["auroc_robocot"] == pytest.approx(per_kind)
+    assert set(row["episode_robocot"]) == set(cfg.kinds()) and row["episode_rival"] in cfg.kinds()[1:]
+    assert row["episode_margin_robocot"] == pytest.approx(row["episode_robocot"]["expert"]
+                                                          - max(list(row["episode_robocot"].values())[1:]))
     assert "drawer-open-v3" in report["table_markdown"]
     library = json.loads(LIBRARY_PATH.read_text())  # --prompts: the same instruction, other sub-goals/failures
     entry = library["tasks"]["drawer-open-v3"]

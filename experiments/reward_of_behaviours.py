@@ -49,8 +49,7 @@ def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: 
             out[kind] = []
             for rep in range(episodes):
                 s = seed + 100 * k + rep
-                policy = (lambda obs: np.zeros(4)) if kind == "still" else make_policy(kind, task,
-                                                                                      np.random.default_rng(s))
+                policy = make_policy(kind, task, np.random.default_rng(s))
                 out[kind].append(rollout(source, policy, seed=s, steps=steps, frame_every=2))
     finally:
         source.close()

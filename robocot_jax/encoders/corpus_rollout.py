@@ -9,9 +9,10 @@ can roll out without rendering (`rollout(..., render=False)`): frames are then m
 by any `robocot_jax.envs.render_backends` backend (`corpus_render`).
 
 Behaviour policies (`EPISODE_KINDS`): the scripted expert, the expert with action noise, smoothed random actions,
-and four failures -- the expert with the gripper never closing, moving away from the object, hovering above it, and
+and five failures -- the expert with the gripper never closing, moving away from the object, hovering above it,
 `stall`, a near miss: the expert until the hand reaches the object, then the hand parked there, still or jittering
-(the hack a policy trained on a reward that pays "approaches"/"goes down to" finds). Everything is deterministic
+(the hack a policy trained on a reward that pays "approaches"/"goes down to" finds), and `still`: zero action, the
+hand stays where reset put it (a policy that does nothing must not out-earn the expert). Everything is deterministic
 given the seed.
 """
 
@@ -28,8 +29,8 @@ import numpy as np
 from robocot_jax.encoders.corpus_captions import policy_overrides
 from robocot_jax.rewards.windows import window_bounds
 
-EPISODE_KINDS = ("expert", "noisy", "random", "nogrip", "away", "hover", "stall")
-FAILURE_KINDS = ("random", "nogrip", "away", "hover", "stall")  # episodes that are not meant to solve the task
+EPISODE_KINDS = ("expert", "noisy", "random", "nogrip", "away", "hover", "stall", "still")
+FAILURE_KINDS = ("random", "nogrip", "away", "hover", "stall", "still")  # episodes that are not meant to solve the task
 _SEEDED_KINDS = 6  # len(EPISODE_KINDS) when episode seeds were fixed: kinds added later must not move old seeds
 CAMERAS = ("corner", "corner2", "corner3")
 HAND, GRIP, OBJ = slice(0, 3), 3, slice(4, 7)
@@ -172,6 +173,8 @@ def make_policy(kind: str, task: str, rng: np.random.Generator) -> Callable[[np.
         return np.clip(gain * (point - obs[HAND]), -1.0, 1.0)
 
     def act(obs: np.ndarray) -> np.ndarray:
+        if kind == "still":  # no arm motion, gripper effort 0
+            return np.zeros(4)
         if kind == "random":  # smoothed so that the hand travels instead of jittering in place
             state["a"] = np.clip(0.9 * state["a"] + 0.45 * rng.normal(size=4), -1.0, 1.0)
             return state["a"].copy()

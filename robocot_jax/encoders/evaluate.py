@@ -11,7 +11,8 @@ Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failur
 - roboclip: similarity of the window clip with the task instruction (RoboCLIP's score, per window);
 - clip: VLM-RM's reward (α = 0: cosine with the success description) on the window embedding.
 AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUROC against each failure kind alone
-(`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss),
+(`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss,
+and `still`, zero action),
 which are rolled out and reported alone but kept out of the pooled AUROC so that it stays comparable. Spearman:
 per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the expert episodes.
 Whole episodes (what a policy trained on the reward maximises): each episode's mean per-step RoboCoT reward; the
@@ -59,7 +60,7 @@ class EvalConfig:
     seed: int = 1  # the corpus uses 0 by default
     window: int = 30
     stride: int = 16
-    diagnostic_kinds: str = "stall"  # comma list of corpus_rollout.EPISODE_KINDS scored alone, not pooled
+    diagnostic_kinds: str = "stall,still"  # comma list of corpus_rollout.EPISODE_KINDS scored alone, not pooled
 
     def __post_init__(self) -> None:
         bad = [k for k in self.diagnostics() if k not in EPISODE_KINDS or k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)]
@@ -85,15 +86,17 @@ def auroc(positive: np.ndarray, negative: np.ndarray) -> float:
     return float(u / (len(positive) * len(negative)))
 
 
-def task_rollouts(task: str, size: int, cfg: EvalConfig) -> dict[str, list[Episode]]:
-    """Episodes per kind (expert + failures) for one task, deterministic given cfg.seed."""
+def task_rollouts(task: str, size: int, cfg: EvalConfig,
+                  kinds: Sequence[str] | None = None) -> dict[str, list[Episode]]:
+    """Episodes per kind (`kinds`, default cfg.kinds(): expert + failures) for one task, deterministic given
+    cfg.seed (an episode's seed depends on its kind and repetition only)."""
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
     source = make_source(cfg.source, task, size, cfg.camera)
     out: dict[str, list[Episode]] = {}
     try:
-        for kind in cfg.kinds():
+        for kind in cfg.kinds() if kinds is None else kinds:
             out[kind] = []
             for rep in range(cfg.episodes):
                 seed = episode_seed(cfg.seed, task, episode_index(kind, rep))
@@ -105,20 +108,28 @@ def task_rollouts(task: str, size: int, cfg: EvalConfig) -> dict[str, list[Episo
 
 
 def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = None) -> dict[str, list[Episode]]:
-    """`task_rollouts`, loaded from / saved to `cache` (None: no cache) under a key of task, size and cfg."""
+    """`task_rollouts`, loaded from / saved to `cache` (None: no cache) under a key of task, size and cfg less its
+    diagnostic kinds: one file per task holds every kind rolled so far, and a kind it lacks is rolled and added."""
     if cache is None:
         return task_rollouts(task, size, cfg)
-    key = zlib.crc32(json.dumps([task, size, dataclasses.asdict(cfg)], sort_keys=True).encode())
+    rollout_cfg = {k: v for k, v in dataclasses.asdict(cfg).items() if k != "diagnostic_kinds"}
+    key = zlib.crc32(json.dumps([task, size, rollout_cfg], sort_keys=True).encode())
     path = Path(cache) / f"{task}_{size}px_{key:08x}.npz"
+    stored: dict[str, list[Episode]] = {}
     if path.is_file():
         with np.load(path) as data:
-            return {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in STORED_FIELDS}) for i in range(cfg.episodes)]
-                    for kind in cfg.kinds()}
-    episodes = task_rollouts(task, size, cfg)
-    arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in episodes.items() for i, e in enumerate(eps) for f in STORED_FIELDS}
-    with atomic_path(path, suffix=".npz") as tmp:  # never leave a half-written cache file
-        np.savez(tmp, **arrays)
-    return episodes
+            names = set(data.files)
+            stored = {kind: [Episode(**{f: data[f"{kind}_{i}_{f}"] for f in STORED_FIELDS})
+                             for i in range(cfg.episodes)]
+                      for kind in EPISODE_KINDS if f"{kind}_0_{STORED_FIELDS[0]}" in names}
+    missing = [kind for kind in cfg.kinds() if kind not in stored]
+    if missing:
+        stored.update(task_rollouts(task, size, cfg, missing))
+        arrays = {f"{kind}_{i}_{f}": getattr(e, f) for kind, eps in stored.items() for i, e in enumerate(eps)
+                  for f in STORED_FIELDS}
+        with atomic_path(path, suffix=".npz") as tmp:  # never leave a half-written cache file
+            np.savez(tmp, **arrays)
+    return {kind: stored[kind] for kind in cfg.kinds()}
 
 
 def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg: EvalConfig,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -27,7 +28,7 @@ def test_auroc_matches_pairwise_count():
 
 
 def test_diagnostic_kinds_must_be_other_episode_kinds(capsys):
-    assert evaluate.EvalConfig().kinds() == ("expert", "away", "hover", "random", "stall")
+    assert evaluate.EvalConfig().kinds() == ("expert", "away", "hover", "random", "stall", "still")
     assert evaluate.EvalConfig(diagnostic_kinds="").kinds() == ("expert", "away", "hover", "random")
     for bad in ("hover", "parked"):
         with pytest.raises(ValueError, match=f"diagnostic_kinds must be episode kinds .* got \\['{bad}'\\]"):
@@ -62,8 +63,15 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     pretrain(corpus, tmp_path / "enc", PretrainConfig(steps=2, batch=8, warmup=1, val_fraction=0.0),
              work_dir=tmp_path / "work", encoder_config=TINY_ENCODER, progress=False)
     cfg = evaluate.EvalConfig(episodes=1, steps=32, window=8, stride=4)
+    first = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], dataclasses.replace(cfg, diagnostic_kinds="stall"),
+                         cache=str(tmp_path / "cache"))
+    assert "auroc_robocot_vs_still" not in first["rows"][0]
+    rolled, roll = [], evaluate.task_rollouts  # a diagnostic kind the cache lacks is rolled alone and added
+    monkeypatch.setattr(evaluate, "task_rollouts",
+                        lambda t, s, c, kinds=None: rolled.append(kinds) or roll(t, s, c, kinds))
     report = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg, cache=str(tmp_path / "cache"))
-    assert len(list((tmp_path / "cache").glob("drawer-open-v3_32px_*.npz"))) == 1
+    assert rolled == [["still"]] and len(list((tmp_path / "cache").glob("drawer-open-v3_32px_*.npz"))) == 1
+    assert report["rows"][0]["auroc_robocot_vs_stall"] == first["rows"][0]["auroc_robocot_vs_stall"]
     monkeypatch.setattr(evaluate, "task_rollouts", lambda *a: pytest.fail("the cached rollouts were not used"))
     again = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg, cache=str(tmp_path / "cache"))
     assert again["rows"] == report["rows"]
@@ -71,7 +79,7 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     for score in evaluate.SCORES:
         assert 0.0 <= row[f"auroc_{score}"] <= 1.0
         assert row[f"spearman_{score}"] is None or -1.0 <= row[f"spearman_{score}"] <= 1.0
-    assert all(0.0 <= row[f"auroc_robocot_vs_{k}"] <= 1.0 for k in (*evaluate.FAILURE_EVAL_KINDS, "stall"))
+    assert all(0.0 <= row[f"auroc_robocot_vs_{k}"] <= 1.0 for k in (*evaluate.FAILURE_EVAL_KINDS, "stall", "still"))
     # the pooled AUROC is the failure kinds' AUROCs weighted by their window counts (equal counts here)
     per_kind = np.mean([row[f"auroc_robocot_vs_{k}"] for k in evaluate.FAILURE_EVAL_KINDS])
     assert row["auroc_robocot"] == pytest.approx(per_kind)

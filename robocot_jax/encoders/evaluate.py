@@ -4,7 +4,8 @@
         [--rollout-cache DIR] [--prompts LIBRARY_JSON]
 
 Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failure behaviours (`away`,
-`hover`, `random`) are rendered at the encoder's resolution and cut into the trainer's reward windows
+`hover`, `random`) are rendered at the encoder's resolution from the trainer's camera (`corner2`; the corpus trains on
+all three corner cameras, and scores differ a lot between them) and cut into the trainer's reward windows
 (`RewardConfig`: W = 30 frames, stride 16, clips resampled to the encoder's frame count).  Scores per window:
 - robocot: paper eq. 3 through `rewards.make.compute_rewards` (positives = the planner library's sub-goal
   prompts, negatives = its failure prompts);
@@ -55,7 +56,7 @@ class EvalConfig:
     episodes: int = 2  # per kind
     steps: int = 200  # env steps per episode
     frame_every: int = 2  # env steps per frame (action repeat)
-    camera: str = "corner"
+    camera: str = "corner2"  # the trainer's camera (agents.adapters); until session 22 the report used corner
     source: str = "metaworld"
     seed: int = 1  # the corpus uses 0 by default
     window: int = 30

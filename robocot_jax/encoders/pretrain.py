@@ -237,9 +237,10 @@ def write_card(folder: str | Path) -> Path:
              "## Metrics", f"- Validation (held-out episodes of training tasks): {info['metrics']}."]
     if info.get("selection"):  # how this model was picked among candidates (added by hand when shipping)
         lines += ["", "## Selection", f"- {info['selection']}"]
-    report = folder / "reward_quality.json"
+    report, evaluated = folder / "reward_quality.json", ""
     if report.is_file():
         rq = json.loads(report.read_text())
+        evaluated = f" --episodes {rq['episodes']} --camera {rq['camera']}"
         lines += ["", f"Reward quality on `{rq['tasks_spec']}` ({rq['episodes']} episodes per kind, "
                   f"source {rq['source']}, camera {rq['camera']}):", "", rq["table_markdown"]]
     lines += ["", "## Checksums (verified on load)"] + [f"- `{k}`: `{v}`" for k, v in sorted(files.items())]
@@ -251,7 +252,7 @@ def write_card(folder: str | Path) -> Path:
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
               f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
               f"--warmup {c['warmup']} --encoder-config '{json.dumps(info['encoder_config'])}'",
-              f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10 --write-card",
+              f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10{evaluated} --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]
     (folder / CARD).write_text("\n".join(lines), encoding="utf-8")
     return folder / CARD

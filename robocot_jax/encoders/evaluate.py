@@ -13,9 +13,9 @@ all three corner cameras, and scores differ a lot between them) and cut into the
 - clip: VLM-RM's reward (α = 0: cosine with the success description) on the window embedding.
 AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUROC against each failure kind alone
 (`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss,
-and `still`, zero action),
-which are rolled out and reported alone but kept out of the pooled AUROC so that it stays comparable. Spearman:
-per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the expert episodes.
+and `still`, zero action), which are rolled out and reported alone but kept out of the pooled AUROC so that it stays
+comparable. Spearman: per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the
+expert episodes.
 Whole episodes (what a policy trained on the reward maximises): each episode's mean per-step RoboCoT reward; the
 expert's mean over its episodes against the best other kind's (every kind rolled out, diagnostics included:
 `episode_margin_robocot`, > 0 when the expert earns most) and the AUROC of expert episodes against all others
@@ -196,11 +196,10 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
         row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:n_pooled], cfg.stride))
         rho = spearmanr(s[:n_pos, 1:].ravel(), dense).statistic
         row[f"spearman_{name}"] = None if np.isnan(rho) else float(rho)
-    lo = n_pos
+    lo, expert_windows = n_pos, window_scores(scores["robocot"][:n_pos], cfg.stride)
     for kind in kinds[1:]:  # which failure the RoboCoT reward confuses with the expert (diagnostic)
         hi = lo + len(episodes[kind])
-        row[f"auroc_robocot_vs_{kind}"] = auroc(window_scores(scores["robocot"][:n_pos], cfg.stride),
-                                                window_scores(scores["robocot"][lo:hi], cfg.stride))
+        row[f"auroc_robocot_vs_{kind}"] = auroc(expert_windows, window_scores(scores["robocot"][lo:hi], cfg.stride))
         lo = hi
     row.update(episode_scores(scores["robocot"], [(k, len(episodes[k])) for k in kinds]))
     return row

@@ -4,10 +4,11 @@
         [--seed S] [--workers K] [--render-backend inline|renderer|multiprocess|warp] [--render-workers R]
 
 Per task and per repetition it rolls out every behaviour in `EPISODE_KINDS` (expert, noisy expert, random,
-failures), renders frames at `--size` from the task cameras (repetition r uses camera r mod 3, the same for
-every kind, so the camera says nothing about the kind), cuts windows the way the reward does (an end every
-`--window-stride` frames, each window the last `--frames` frames before it, shorter at the start:
-`corpus_rollout.window_spans`) and captions each from the state (`corpus_captions.window_kind`).
+failures), renders frames at `--size` from the task cameras (repetition r uses camera r mod len(`--cameras`), the
+same for every kind, so the camera says nothing about the kind; `--cameras corner2` films only the trainer's
+camera), cuts windows the way the reward does (an end every `--window-stride` frames, each window the last
+`--frames` frames before it, shorter at the start: `corpus_rollout.window_spans`) and captions each from the state
+(`corpus_captions.window_kind`).
 `--render-backend` other than inline records states instead and renders each task's episodes in one batch
 (`corpus_render`; multiprocess or warp on a GPU machine).
 
@@ -78,6 +79,7 @@ class CorpusConfig:
     source: str = "metaworld"
     render_backend: str = INLINE  # or a batched backend: corpus_render.render_backends()
     kinds: tuple[str, ...] = EPISODE_KINDS
+    cameras: tuple[str, ...] = CAMERAS  # repetition r is filmed from cameras[r % len(cameras)]
 
     def __post_init__(self) -> None:
         for name in ("episodes", "size", "frames", "window_stride", "frame_every", "steps"):
@@ -87,6 +89,8 @@ class CorpusConfig:
         bad = [k for k in self.kinds if k not in EPISODE_KINDS]
         if bad:
             raise ValueError(f"episode kinds must be from {EPISODE_KINDS}; got {bad}")
+        if not self.cameras or any(c not in CAMERAS for c in self.cameras):
+            raise ValueError(f"cameras must be a non-empty list from {CAMERAS}; got {list(self.cameras)}")
         if self.steps // self.frame_every + 1 < self.frames:
             raise ValueError(f"steps={self.steps} at frame_every={self.frame_every} gives "
                              f"{self.steps // self.frame_every + 1} frames, fewer than frames={self.frames}")
@@ -120,19 +124,19 @@ def build_task(task: str, out: str, cfg: CorpusConfig) -> tuple[list[dict], list
     sources: dict[str, Any] = {}
     try:
         for rep in range(cfg.episodes):
-            camera = CAMERAS[rep % len(CAMERAS)]
+            camera = cfg.cameras[rep % len(cfg.cameras)]
             if camera not in sources:
                 sources[camera] = make_source(cfg.source, task, cfg.size, camera, render=inline)
             for kind in cfg.kinds:
                 rel = f"episodes/{task}/{kind}_{rep:03d}.npz"
-                episode = _stored_episode(Path(out) / rel, cfg)
+                episode = _stored_episode(Path(out) / rel, cfg, camera)
                 if episode is None:
                     seed = episode_seed(cfg.seed, task, episode_index(kind, rep))
                     policy = make_policy(kind, task, np.random.default_rng(seed))
                     episode = rollout(sources[camera], policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every,
                                       render=inline)
                     if inline:
-                        save_episode(Path(out) / rel, episode)
+                        save_episode(Path(out) / rel, episode, camera)
                     else:
                         pending.append((rel, camera, episode))
                 rows += caption_rows(task, episode, cfg, kind=kind, rel_file=rel, camera=camera)
@@ -152,26 +156,29 @@ def render_pending(out: str | Path, pending: list[tuple[str, str, Episode]], set
     for camera, items in by_camera.items():
         rendered = render_episodes(setups[camera], [e for _, e in items], cfg.size, cfg.render_backend, workers=workers)
         for (rel, _), episode in zip(items, rendered):
-            save_episode(Path(out) / rel, episode)
+            save_episode(Path(out) / rel, episode, camera)
 
 
-def save_episode(path: Path, episode: Episode) -> None:
-    """Write an episode file atomically (never leave a half-written episode)."""
+def save_episode(path: Path, episode: Episode, camera: str) -> None:
+    """Write an episode file atomically (never leave a half-written episode), with the camera it was filmed from."""
     with atomic_path(path, suffix=".npz") as tmp:
-        np.savez(tmp, **episode.arrays())
+        np.savez(tmp, camera=np.array(camera), **episode.arrays())
 
 
-def _stored_episode(path: Path, cfg: CorpusConfig) -> Episode | None:
-    """A complete episode already on disk with this config's frame count and size (a resumed build), else None."""
+def _stored_episode(path: Path, cfg: CorpusConfig, camera: str) -> Episode | None:
+    """A complete episode already on disk with this config's frame count, size and camera (a resumed build), else None.
+
+    Files written before episodes recorded their camera are taken as filmed from `camera`."""
     if not path.is_file():
         return None
     try:
         with np.load(path) as data:
             stored = Episode(**{name: data[name] for name in STORED_FIELDS})
+            stored_camera = str(data["camera"]) if "camera" in data.files else camera
     except (OSError, ValueError, KeyError, zipfile.BadZipFile):  # a file cut short by a killed build
         return None
     expected = (cfg.steps // cfg.frame_every + 1, cfg.size, cfg.size, 3)
-    return stored if stored.frames.shape == expected else None
+    return stored if stored.frames.shape == expected and stored_camera == camera else None
 
 
 def _build_task_star(job: tuple[str, str, CorpusConfig]) -> tuple[list[dict], list, dict]:
@@ -260,10 +267,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", required=True)
     defaults = CorpusConfig()
     for field in dataclasses.fields(CorpusConfig):
-        if field.name != "kinds":
+        if field.name not in ("kinds", "cameras"):
             parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
                                 default=getattr(defaults, field.name))
     parser.add_argument("--kinds", default=",".join(EPISODE_KINDS), help=f"comma list from {EPISODE_KINDS}")
+    parser.add_argument("--cameras", default=",".join(CAMERAS),
+                        help=f"comma list from {CAMERAS}; repetition r uses the (r mod count)-th")
     parser.add_argument("--workers", type=int, default=1, help="processes rolling out tasks")
     parser.add_argument("--render-workers", type=int, default=0,
                         help="processes of the multiprocess render backend (0: one per core)")
@@ -271,8 +280,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
-    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(CorpusConfig) if f.name != "kinds"}
-    cfg = CorpusConfig(**values, kinds=tuple(k for k in args.kinds.split(",") if k))
+    lists = ("kinds", "cameras")
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(CorpusConfig) if f.name not in lists}
+    cfg = CorpusConfig(**values, kinds=tuple(k for k in args.kinds.split(",") if k),
+                       cameras=tuple(c for c in args.cameras.split(",") if c))
     index = build_corpus(resolve_tasks(args.tasks), args.out, cfg, workers=max(1, args.workers),
                          render_workers=max(0, args.render_workers))
     rows = load_index(index.parent)

@@ -171,3 +171,23 @@ def test_batched_render_backend_matches_inline_frames(tmp_path_factory):
         assert ours.std() > 5  # a real scene, not a blank buffer
     with pytest.raises(ValueError, match="corpus render backend must be one of"):
         dataclasses.replace(TINY_CORPUS, render_backend="madrona")
+
+
+def test_cameras_choose_the_view_and_a_rebuild_never_reuses_another_cameras_episode(tmp_path):
+    cfg = dataclasses.replace(TINY_CORPUS, kinds=("expert",), cameras=("corner2",))
+    folder = tmp_path / "c2"
+    corpus.build_corpus(("reach-v3",), folder, cfg, progress=False)
+    rows = corpus.load_index(folder)
+    assert {r["camera"] for r in rows} == {"corner2"}
+    with np.load(folder / rows[0]["file"]) as data:
+        assert str(data["camera"]) == "corner2"
+        corner2_frames = data["frames"].copy()
+    corpus.build_corpus(("reach-v3",), folder, dataclasses.replace(cfg, cameras=("corner",)), progress=False)
+    with np.load(folder / rows[0]["file"]) as data:
+        assert str(data["camera"]) == "corner"
+        assert np.abs(data["frames"].astype(float) - corner2_frames).mean() > 5  # rendered again, from corner
+    assert json.loads((folder / "meta.json").read_text())["config"]["cameras"] == ["corner"]
+    with pytest.raises(ValueError, match="cameras must be a non-empty list"):
+        dataclasses.replace(TINY_CORPUS, cameras=("top",))
+    with pytest.raises(ValueError, match="cameras must be a non-empty list"):
+        dataclasses.replace(TINY_CORPUS, cameras=())

@@ -247,7 +247,8 @@ def write_card(folder: str | Path) -> Path:
     lines += ["", "## Rebuild",
               f"    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes {m.get('episodes', 'N')} "
               f"--frames {m.get('frames', 'W')} --window-stride {m.get('window_stride', 'S')} "
-              + (f"--kinds {','.join(m['kinds'])} " if m.get("kinds") else "") + "--workers K",
+              + (f"--kinds {','.join(m['kinds'])} " if m.get("kinds") else "")
+              + (f"--cameras {','.join(m['cameras'])} " if m.get("cameras") else "") + "--workers K",
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
               f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "

@@ -131,7 +131,8 @@ def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tm
     emb = encoder.encode_text(params, jnp.asarray(encoder.tokenize(["the robot hand moves towards the target"])))
     assert emb.shape == (1, TINY_ENCODER.embed_dim) and bool(jnp.all(jnp.isfinite(emb)))
     assert (out / "loss.png").stat().st_size > 0 and "heldout" in (out / "card.md").read_text()
-    assert "--kinds expert,noisy,random,nogrip,away,hover,stall,still --workers K" in (out / "card.md").read_text()
+    assert ("--kinds expert,noisy,random,nogrip,away,hover,stall,still --cameras corner,corner2,corner3 --workers K"
+            in (out / "card.md").read_text())
     # resume: a longer run continues from the saved step instead of starting over
     more = pretrain(folder, out, PretrainConfig(**{**cfg.__dict__, "steps": 5}), work_dir=work,
                     encoder_config=TINY_ENCODER, progress=False)

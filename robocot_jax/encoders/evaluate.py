@@ -15,7 +15,8 @@ AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUR
 (`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss,
 and `still`, zero action), which are rolled out and reported alone but kept out of the pooled AUROC so that it stays
 comparable. Spearman: per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the
-expert episodes.
+expert episodes; `expert_thirds_robocot` / `expert_thirds_dense`: their means over the first, middle and last third of
+the expert's episodes (a reward that falls as the expert finishes pays a policy for stopping early).
 Whole episodes (what a policy trained on the reward maximises): each episode's mean per-step RoboCoT reward; the
 expert's mean over its episodes against the best other kind's (every kind rolled out, diagnostics included:
 `episode_margin_robocot`, > 0 when the expert earns most) and the AUROC of expert episodes against all others
@@ -196,6 +197,8 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
         row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:n_pooled], cfg.stride))
         rho = spearmanr(s[:n_pos, 1:].ravel(), dense).statistic
         row[f"spearman_{name}"] = None if np.isnan(rho) else float(rho)
+    row["expert_thirds_robocot"] = thirds(scores["robocot"][:n_pos])
+    row["expert_thirds_dense"] = thirds(np.stack([e.reward for e in episodes[POSITIVE_KIND]]))
     lo, expert_windows = n_pos, window_scores(scores["robocot"][:n_pos], cfg.stride)
     for kind in kinds[1:]:  # which failure the RoboCoT reward confuses with the expert (diagnostic)
         hi = lo + len(episodes[kind])
@@ -203,6 +206,11 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
         lo = hi
     row.update(episode_scores(scores["robocot"], [(k, len(episodes[k])) for k in kinds]))
     return row
+
+
+def thirds(per_step: np.ndarray) -> list[float]:
+    """Means of per-step values `[N, T]` over the first, middle and last third of the steps."""
+    return [float(part.mean()) for part in np.array_split(per_step, 3, axis=1)]
 
 
 def episode_scores(per_step: np.ndarray, counts: Sequence[tuple[str, int]]) -> dict[str, Any]:
@@ -227,17 +235,21 @@ def markdown_table(rows: Sequence[dict]) -> str:
         " | ".join(f"Spearman {s}" for s in SCORES) + " |"
     lines = [head, "|" + "---|" * (1 + 2 * len(SCORES))]
     fmt = lambda v: "n/a" if v is None else f"{v:.2f}"  # noqa: E731
+    by_third = lambda r: "n/a" if "expert_thirds_robocot" not in r else (  # noqa: E731 (reports before session 24)
+        " ".join(f"{v:.2f}" for v in r["expert_thirds_robocot"])
+        + " (" + " ".join(f"{v:.1f}" for v in r["expert_thirds_dense"]) + ")")
     for r in rows:
         lines.append(f"| {r['task']} | " + " | ".join(fmt(r[f"auroc_{s}"]) for s in SCORES) + " | "
                      + " | ".join(fmt(r[f"spearman_{s}"]) for s in SCORES) + " |")
     hits = sum(r["auroc_robocot"] >= TARGET_AUROC for r in rows)
     lines.append(f"\nRoboCoT AUROC >= {TARGET_AUROC} on {hits}/{len(rows)} tasks (target: >= {TARGET_TASKS} of 10).")
     lines += ["", "Whole episodes, mean per-step RoboCoT reward:", "",
-              "| task | expert | best other kind | margin | episode AUROC |", "|---|---|---|---|---|"]
+              "| task | expert | best other kind | margin | episode AUROC | expert by third (dense) |",
+              "|---|---|---|---|---|---|"]
     for r in rows:
         means, rival = r["episode_robocot"], r["episode_rival"]
         lines.append(f"| {r['task']} | {means[POSITIVE_KIND]:.3f} | {rival} {means[rival]:.3f} | "
-                     f"{r['episode_margin_robocot']:+.3f} | {r['episode_auroc_robocot']:.2f} |")
+                     f"{r['episode_margin_robocot']:+.3f} | {r['episode_auroc_robocot']:.2f} | {by_third(r)} |")
     first = sum(r["episode_margin_robocot"] > 0 for r in rows)
     lines.append(f"\nThe expert earns the most per episode on {first}/{len(rows)} tasks.")
     return "\n".join(lines)

@@ -55,7 +55,9 @@ def test_markdown_table_counts_tasks_over_target():
             for i, a in enumerate((0.9, 0.5, 0.8))]
     table = evaluate.markdown_table(rows)
     assert "on 2/3 tasks" in table and "| t1 | 0.50 |" in table and "n/a" in table
-    assert "| t1 | 0.500 | hover 0.700 | -0.200 | 0.00 |" in table and "most per episode on 2/3 tasks" in table
+    assert "| t1 | 0.500 | hover 0.700 | -0.200 | 0.00 | n/a |" in table and "most per episode on 2/3 tasks" in table
+    rows[0].update(expert_thirds_robocot=[0.1, 0.5, 0.25], expert_thirds_dense=[1.0, 4.0, 9.5])
+    assert "| 0.10 0.50 0.25 (1.0 4.0 9.5) |" in evaluate.markdown_table(rows)
 
 
 def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monkeypatch):
@@ -87,6 +89,8 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     assert row["episode_margin_robocot"] == pytest.approx(row["episode_robocot"]["expert"]
                                                           - max(list(row["episode_robocot"].values())[1:]))
     assert "drawer-open-v3" in report["table_markdown"]
+    assert len(row["expert_thirds_robocot"]) == len(row["expert_thirds_dense"]) == 3
+    assert evaluate.thirds(np.array([[0.0, 1, 2, 3, 4, 5], [2, 3, 4, 5, 6, 7]])) == pytest.approx([1.5, 3.5, 5.5])
     library = json.loads(LIBRARY_PATH.read_text())  # --prompts: the same instruction, other sub-goals/failures
     entry = library["tasks"]["drawer-open-v3"]
     entry["subgoals"], entry["failures"] = entry["subgoals"][::-1], entry["failures"][:2]

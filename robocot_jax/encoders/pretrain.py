@@ -28,9 +28,9 @@ import numpy as np
 import optax
 
 from robocot_jax.encoders import small
-from robocot_jax.encoders.corpus import load_index, split_rows
+from robocot_jax.encoders.corpus import load_index, paper_tasks, split_rows
 from robocot_jax.encoders.corpus_batches import CorpusBatches, split_validation, training_texts
-from robocot_jax.encoders.corpus_captions import failure_kinds
+from robocot_jax.encoders.corpus_captions import caption_tasks, failure_kinds
 from robocot_jax.encoders.word_tokenizer import build_vocab
 from robocot_jax.rewards.formulas import l2_normalize
 from robocot_jax.utils.provenance import software_environment
@@ -55,6 +55,7 @@ class PretrainConfig:
     checkpoint_every: int = 500
     failure_negatives: int = 0  # failure-kind captions of each group's task added as extra negative texts (0..#kinds)
     time_limit: float = 0.0  # seconds of training in this run (0: none); stops early, checkpoints, saves; rerun resumes
+    dev_tasks: str = ""  # comma list of training tasks also left out (a development set scored zero-shot by evaluate)
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch", "checkpoint_every"):
@@ -70,6 +71,14 @@ class PretrainConfig:
         if not 0 <= self.failure_negatives <= len(kinds):
             raise ValueError(f"PretrainConfig.failure_negatives must be in [0, {len(kinds)}] (the failure kinds "
                              f"{', '.join(kinds)}); got {self.failure_negatives}")
+        held = paper_tasks() if self.split == "heldout" else ()
+        bad = [t for t in self.dev_task_names() if t not in caption_tasks() or t in held]
+        if bad:
+            raise ValueError(f"PretrainConfig.dev_tasks must name MetaWorld v3 tasks, not paper tasks under split "
+                             f"heldout (those are held out already); got {bad}")
+
+    def dev_task_names(self) -> tuple[str, ...]:
+        return tuple(t.strip() for t in self.dev_tasks.split(",") if t.strip())
 
 
 def clip_loss(video: jnp.ndarray, text: jnp.ndarray, ids: jnp.ndarray, logit_scale: jnp.ndarray) -> jnp.ndarray:
@@ -132,7 +141,9 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     from robocot_jax.utils.checkpoint import Checkpointer
 
     enc_cfg = encoder_config or small.SmallEncoderConfig()
-    rows = split_rows(load_index(corpus), cfg.split)
+    rows = [r for r in split_rows(load_index(corpus), cfg.split) if r["task"] not in cfg.dev_task_names()]
+    if not rows:
+        raise ValueError(f"--dev-tasks {cfg.dev_tasks!r} leaves no training windows in {corpus}")
     train_rows, val_rows = split_validation(rows, cfg.val_fraction)
     vocab = build_vocab(training_texts(rows))
     encoder = small.make_encoder(enc_cfg, vocab=vocab)
@@ -226,7 +237,9 @@ def write_card(folder: str | Path) -> Path:
              f"- Caption corpus `{info['corpus']}`: {len(info['tasks'])} MetaWorld v3 tasks, "
              f"{info['train_windows']} training + {info['val_windows']} validation windows; corpus config {m}.",
              f"- Split `{info['split']}`" + (": the 10 paper tasks are excluded (their rewards are zero-shot)."
-                                             if info["split"] == "heldout" else ": all tasks."),
+                                             if info["split"] == "heldout" else ": all tasks.")
+             + (f" Development tasks also excluded (score them zero-shot to choose models): {c['dev_tasks']}."
+                if c.get("dev_tasks") else ""),
              f"- Tasks trained on: {', '.join(info['tasks'])}.", "",
              "## Training",
              f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task, "
@@ -252,7 +265,8 @@ def write_card(folder: str | Path) -> Path:
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
               f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
-              f"--warmup {c['warmup']} --encoder-config '{json.dumps(info['encoder_config'])}'",
+              f"--warmup {c['warmup']} " + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
+              + f"--encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10{evaluated} --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]
     (folder / CARD).write_text("\n".join(lines), encoding="utf-8")

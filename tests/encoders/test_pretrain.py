@@ -64,6 +64,26 @@ def test_pretrain_config_rejects_bad_values():
         PretrainConfig(batch=64, group=6)
     with pytest.raises(ValueError, match="failure_negatives must be in \\[0, 5\\]"):
         PretrainConfig(failure_negatives=6)
+    with pytest.raises(ValueError, match="dev_tasks must name MetaWorld v3 tasks.*'drawer-open-v3'"):
+        PretrainConfig(dev_tasks="reach-v3,drawer-open-v3")  # a paper task is held out already under heldout
+    with pytest.raises(ValueError, match="dev_tasks must name MetaWorld v3 tasks.*'nope-v3'"):
+        PretrainConfig(dev_tasks="nope-v3")
+    assert PretrainConfig(split="all", dev_tasks=" drawer-open-v3, reach-v3").dev_task_names() == (
+        "drawer-open-v3", "reach-v3")
+
+
+def test_dev_tasks_are_left_out_of_training_and_named_on_the_card(tmp_path_factory, tmp_path):
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    cfg = PretrainConfig(split="all", dev_tasks="reach-v3", steps=2, batch=8, warmup=1, val_fraction=0.0)
+    info = pretrain(folder, tmp_path / "enc", cfg, work_dir=tmp_path / "w", encoder_config=TINY_ENCODER,
+                    progress=False)
+    assert info["tasks"] == ["drawer-open-v3"] and info["config"]["dev_tasks"] == "reach-v3"
+    card = (tmp_path / "enc" / "card.md").read_text()
+    assert "Development tasks also excluded (score them zero-shot to choose models): reach-v3." in card
+    assert "--warmup 1 --dev-tasks reach-v3 --encoder-config" in card
+    with pytest.raises(ValueError, match="leaves no training windows"):  # heldout drops drawer, dev drops reach
+        pretrain(folder, tmp_path / "enc2", PretrainConfig(dev_tasks="reach-v3", steps=2, batch=8),
+                 work_dir=tmp_path / "w2", encoder_config=TINY_ENCODER, progress=False)
 
 
 def test_grouped_batches_draw_whole_groups_from_one_task(tmp_path_factory):

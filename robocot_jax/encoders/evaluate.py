@@ -17,6 +17,9 @@ and `still`, zero action), which are rolled out and reported alone but kept out 
 comparable. Spearman: per-step reward (each step gets its window's reward) against MetaWorld's dense reward along the
 expert episodes; `expert_thirds_robocot` / `expert_thirds_dense`: their means over the first, middle and last third of
 the expert's episodes (a reward that falls as the expert finishes pays a policy for stopping early).
+`expert_success`: the fraction of expert episodes successful at their last step; `expert_success_ever`: at any step
+(MetaWorld's own criterion); `expert_success_held`: the mean fraction of frames successful (some experts succeed and
+then lose it, e.g. handle-press, lever-pull: their late windows are not a finished phase).
 Whole episodes (what a policy trained on the reward maximises): each episode's mean per-step RoboCoT reward; the
 expert's mean over its episodes against the best other kind's (every kind rolled out, diagnostics included:
 `episode_margin_robocot`, > 0 when the expert earns most) and the AUROC of expert episodes against all others
@@ -191,7 +194,10 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
     scores = score_episodes(encoder, params, task, flat, cfg, prompts)
     n_pos = len(episodes[POSITIVE_KIND])
     dense = np.concatenate([e.reward[1:] for e in episodes[POSITIVE_KIND]])
-    row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([e.success[-1] for e in episodes[POSITIVE_KIND]]))}
+    success = [np.asarray(e.success, dtype=float) for e in episodes[POSITIVE_KIND]]
+    row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([s[-1] for s in success])),
+                           "expert_success_ever": float(np.mean([s.max() for s in success])),
+                           "expert_success_held": float(np.mean([s.mean() for s in success]))}
     n_pooled = sum(len(episodes[k]) for k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS))
     for name, s in scores.items():
         row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:n_pooled], cfg.stride))

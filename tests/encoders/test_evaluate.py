@@ -90,6 +90,8 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
                                                           - max(list(row["episode_robocot"].values())[1:]))
     assert "drawer-open-v3" in report["table_markdown"]
     assert len(row["expert_thirds_robocot"]) == len(row["expert_thirds_dense"]) == 3
+    assert 0.0 <= row["expert_success_held"] <= row["expert_success_ever"] <= 1.0
+    assert row["expert_success"] <= row["expert_success_ever"]
     assert evaluate.thirds(np.array([[0.0, 1, 2, 3, 4, 5], [2, 3, 4, 5, 6, 7]])) == pytest.approx([1.5, 3.5, 5.5])
     library = json.loads(LIBRARY_PATH.read_text())  # --prompts: the same instruction, other sub-goals/failures
     entry = library["tasks"]["drawer-open-v3"]

@@ -1,6 +1,7 @@
 """Does MetaWorld's scripted expert reach success, and does it keep it to the end of the episode?
 
-    python -m experiments.expert_success [--tasks all|heldout|paper10|name,...] [--episodes 2] [--steps 200] [--out FILE]
+    python -m experiments.expert_success [--tasks all|heldout|paper10|name,...] [--episodes 2] [--steps 200]
+        [--camera corner2] [--out FILE]
 
 Why: `encoders.evaluate` treats the expert's windows as positives and reads the expert's last third as its finished
 phase. Some experts succeed and then lose it (the handle springs back, the plate leaves the goal), so their late
@@ -12,14 +13,13 @@ episode: success at any frame (MetaWorld's criterion), at the last frame, and th
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from typing import Sequence
 
 import numpy as np
 
 from robocot_jax.encoders.corpus import resolve_tasks
-from robocot_jax.encoders.evaluate import POSITIVE_KIND, EvalConfig, task_rollouts
+from robocot_jax.encoders.evaluate import POSITIVE_KIND, EvalConfig, success_profile, task_rollouts
 
 
 def expert_success(tasks: Sequence[str], cfg: EvalConfig) -> dict[str, list[dict]]:
@@ -28,9 +28,9 @@ def expert_success(tasks: Sequence[str], cfg: EvalConfig) -> dict[str, list[dict
     for task in tasks:
         rows = []
         for episode in task_rollouts(task, 16, cfg, kinds=[POSITIVE_KIND])[POSITIVE_KIND]:
-            s = np.asarray(episode.success, dtype=float)
-            rows.append({"ever": bool(s.max() > 0), "last": bool(s[-1] > 0), "held_fraction": float(s.mean()),
-                         "first_frame": int(np.argmax(s)) if s.max() > 0 else None})
+            profile = success_profile(episode.success)
+            rows.append({"ever": profile["ever"] > 0, "last": profile["last"] > 0, "held_fraction": profile["held"],
+                         "first_frame": int(np.argmax(episode.success)) if profile["ever"] > 0 else None})
         out[task] = rows
     return out
 
@@ -43,14 +43,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--camera", default="corner2")
     p.add_argument("--out", default="", help="write the JSON here (default: print it)")
     args = p.parse_args(argv)
-    cfg = dataclasses.replace(EvalConfig(), episodes=args.episodes, steps=args.steps, camera=args.camera)
+    cfg = EvalConfig(episodes=args.episodes, steps=args.steps, camera=args.camera)
     try:
         tasks = resolve_tasks(args.tasks)
     except ValueError as err:
         p.error(str(err))
-    from robocot_jax.utils.jax_setup import setup_rendering
-
-    setup_rendering()
     result = expert_success(tasks, cfg)
     held = sorted(t for t, rows in result.items() if all(r["last"] for r in rows))
     report = {"config": {"episodes": args.episodes, "steps": args.steps, "camera": args.camera},

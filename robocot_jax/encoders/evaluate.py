@@ -194,10 +194,10 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
     scores = score_episodes(encoder, params, task, flat, cfg, prompts)
     n_pos = len(episodes[POSITIVE_KIND])
     dense = np.concatenate([e.reward[1:] for e in episodes[POSITIVE_KIND]])
-    success = [np.asarray(e.success, dtype=float) for e in episodes[POSITIVE_KIND]]
-    row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([s[-1] for s in success])),
-                           "expert_success_ever": float(np.mean([s.max() for s in success])),
-                           "expert_success_held": float(np.mean([s.mean() for s in success]))}
+    success = [success_profile(e.success) for e in episodes[POSITIVE_KIND]]
+    row: dict[str, Any] = {"task": task, "expert_success": float(np.mean([s["last"] for s in success])),
+                           "expert_success_ever": float(np.mean([s["ever"] for s in success])),
+                           "expert_success_held": float(np.mean([s["held"] for s in success]))}
     n_pooled = sum(len(episodes[k]) for k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS))
     for name, s in scores.items():
         row[f"auroc_{name}"] = auroc(window_scores(s[:n_pos], cfg.stride), window_scores(s[n_pos:n_pooled], cfg.stride))
@@ -212,6 +212,13 @@ def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]]
         lo = hi
     row.update(episode_scores(scores["robocot"], [(k, len(episodes[k])) for k in kinds]))
     return row
+
+
+def success_profile(success: Sequence[float]) -> dict[str, float]:
+    """An episode's per-frame success flags: successful at the last frame, at any frame (MetaWorld's criterion),
+    and the fraction of frames successful."""
+    flags = np.asarray(success, dtype=float)
+    return {"last": float(flags[-1]), "ever": float(flags.max()), "held": float(flags.mean())}
 
 
 def thirds(per_step: np.ndarray) -> list[float]:

@@ -8,8 +8,8 @@ window).  `--dev-tasks a,b` also leaves those training tasks out: a development 
 scores zero-shot, for choosing among models without reading a paper task.  The vocabulary is the training
 captions' words (plus synonyms), so a held-out task's object names are unknown words, as they would be for an
 encoder pretrained elsewhere.  Pairs with the same canonical caption are positives of each other
-(multi-positive targets), so the many windows that share a caption are not pushed apart.  Resumable: orbax checkpoints in `--work-dir` (default `.cache/pretrain/<out name>`);
-rerunning continues from the latest one.  Writes the checkpoint folder (`small.save_encoder`: params,
+(multi-positive targets), so the many windows that share a caption are not pushed apart.  Resumable: orbax
+checkpoints in `--work-dir` (default `.cache/pretrain/<out name>`); rerunning continues from the latest one.  Writes the checkpoint folder (`small.save_encoder`: params,
 config, vocab, sha256), `train_info.json`, `loss.png` and `card.md` into `--out`.
 """
 

@@ -9,5 +9,5 @@ OUT=${OUT:-/tmp/session_q}; mkdir -p "$OUT"
 log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores"
 learn_check_start button-press-topdown-v3 "${STD:-linear(1.0,0.1,100000)}" "${LEARN_LIMIT:-540}" 0.9
 learn_check_finish
-cp /tmp/learn.log "$OUT/learn.log" 2>/dev/null
+cp /tmp/learn_button-press-topdown-v3.log "$OUT/learn.log" 2>/dev/null
 log "session_q done"

@@ -6,7 +6,9 @@
 #   pip download --no-deps --only-binary=:all: --python-version 3.12 --platform manylinux2014_x86_64 \
 #     --platform manylinux_2_17_x86_64 --platform manylinux_2_28_x86_64 -d wheels \
 #     mujoco==3.6.0 mujoco-mjx==3.6.0 metaworld==3.1.1 gymnasium farama-notifications trimesh glfw PyOpenGL
-#   (PyOpenGL: the device image lacks it, and without it `mujoco.Renderer` is silently absent: session 3)
+#   (PyOpenGL: the device image lacks it, and without it `mujoco.Renderer` is silently absent: session 3), then
+#   python experiments/gpu/trim_metaworld_wheel.py wheels/metaworld-3.1.1-py3-none-any.whl (36.7 -> 12.5 MB: drops
+#   the 21 textures no MetaWorld XML names; all 50 v3 envs still construct and render)
 #   pip download ... --platform manylinux_2_28_x86_64 -d /tmp/warpdl warp-lang==1.11.1, then make
 #   wheels_warp/a and wheels_warp/b as below
 #   .gl/: the device README's apt-get download of libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2
@@ -16,15 +18,15 @@ python3 -m pip install -q --no-deps --no-index wheels/*.whl 2>&1 | tail -2
 export MUJOCO_GL=egl PYOPENGL_PLATFORM=egl PYTHONUNBUFFERED=1 PYTHONPATH="$PWD:${PYTHONPATH:-}"
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true"
 export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
-# warp-lang travels in three parts, one per call, gathered in /tmp/warp_parts while the machine stays warm:
-# wheels_warp/a: rest.tar.xz (the wheel's files but its two shared libraries); wheels_warp/b: warp_so_xz_00 and
-# _01; wheels_warp/c: warp_so_xz_02 and warp_so.sha256 (together the parts are the xz of warp/bin/warp.so).  Once
-# the checksums of all parts pass, unpack into /tmp/warp_site.  warp-clang.so (warp's CPU-kernel compiler, 66 MB) is
-# left out: on the GPU machine warp compiles for CUDA only.
-#   make them here: unzip the wheel; xz -9 warp/bin/warp.so; tar cf - warp warp_lang-*.dist-info (both .so removed)
-#   | xz > rest.tar.xz; split warp.so.xz at 30,000,000 and 60,000,000 bytes (`head -c` / `tail -c +N`) and
-#   sha256sum the three parts into warp_so.sha256: each call then carries < 64 MiB = 67.1 MB with the tree (3.5 MB
-#   at 2026-12-18; 1: wheels 55.7 MB, .gl 0.4, a 3.6; 2: b, 60.0 MB; 3: c, 8.6 MB)
+# warp-lang travels in two parts, one per call, gathered in /tmp/warp_parts while the machine stays warm:
+# wheels_warp/a: rest.tar.xz (the wheel's files but its two shared libraries) and warp_so_xz_00; wheels_warp/b:
+# warp_so_xz_01 and warp_so.sha256 (together the parts are the xz of warp/bin/warp.so).  Once the checksums of all
+# parts pass, unpack into /tmp/warp_site.  warp-clang.so (warp's CPU-kernel compiler, 66 MB) is left out: on the
+# GPU machine warp compiles for CUDA only.
+#   make them here: unzip the wheel; xz -9 warp/bin/warp.so (68.6 MB); tar cf - warp warp_lang-*.dist-info (both
+#   .so excluded) | xz > rest.tar.xz (3.6 MB); split warp.so.xz at 24,000,000 bytes (`head -c` / `tail -c +N`)
+#   and sha256sum the parts into warp_so.sha256.  Each call carries < 64 MiB = 67.1 MB with the tree (5.5 MB at
+#   2026-12-20; call 1: wheels 31.6 MB, .gl 0.4, a 27.6 = 65.0 MB; call 2: b, 44.6 MB)
 mkdir -p /tmp/warp_parts
 for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
 if [ -f /tmp/warp_parts/warp_so.sha256 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ] \
@@ -43,22 +45,27 @@ part() {  # part NAME LIMIT CMD...: CMD's stdout -> $OUT/NAME.jsonl, the tail (P
   tail -n "${PART_TAIL:-8}" "/tmp/$name.err" >> "$OUT/log.txt"; log "end $name rc=$rc"
 }
 # Issue 4's learning check (oracle reward, state obs, seeds 0-2 x 16 envs, 200k frames) in the background, its
-# CSVs copied into $OUT every 10 s (a call cut short by the device budget still returns the curve so far).
+# CSVs copied into $OUT every 10 s (a call cut short by the device budget still returns the curve so far).  Several
+# tasks may run at once (they share the GPU): each has its run folder /tmp/runs/TASK and log /tmp/learn_TASK.log.
+declare -A LEARN_PIDS LEARN_COPIERS
 learn_check_start() {  # learn_check_start TASK STDDEV_SCHEDULE LIMIT_S GPU_MEMORY_FRACTION
-  LEARN_TASK=$1
+  local task=$1 run=/tmp/runs/$1
   log "start learn $1 std $2 (limit ${3}s)"
   ( XLA_PYTHON_CLIENT_MEM_FRACTION=$4 timeout "$3" python3 -m robocot_jax.train --task "$1" --method oracle \
       --obs state --seeds 0,1,2 --envs_per_seed 16 --frames 200000 --video false --agent.stddev_schedule "$2" \
-      --out /tmp/runs/check > /tmp/learn.log 2>&1
-    echo "[$(date +%T)] end learn rc=$?" >> "$OUT/log.txt" ) &
-  LEARN_PID=$!
-  ( while sleep 10; do cp /tmp/runs/check/eval.csv "$OUT/eval_$1.csv" 2>/dev/null
-      cp /tmp/runs/check/train.csv "$OUT/train_$1.csv" 2>/dev/null; done ) &
-  LEARN_COPIER_PID=$!
+      --out "$run" > "/tmp/learn_$task.log" 2>&1
+    echo "[$(date +%T)] end learn $task rc=$?" >> "$OUT/log.txt" ) &
+  LEARN_PIDS[$task]=$!
+  ( while sleep 10; do cp "$run/eval.csv" "$OUT/eval_$task.csv" 2>/dev/null
+      cp "$run/train.csv" "$OUT/train_$task.csv" 2>/dev/null; done ) &
+  LEARN_COPIERS[$task]=$!
 }
-learn_check_finish() {  # waits for the learn run, then its log tail and final CSVs
-  wait "$LEARN_PID"
-  kill "$LEARN_COPIER_PID" 2>/dev/null
-  tail -n 3 /tmp/learn.log | tr '\r' '\n' | tail -n 3 >> "$OUT/log.txt"
-  cp /tmp/runs/check/eval.csv "$OUT/eval_$LEARN_TASK.csv"; cp /tmp/runs/check/train.csv "$OUT/train_$LEARN_TASK.csv"
+learn_check_finish() {  # waits for every started learn run, then each one's log tail and final CSVs
+  local task
+  for task in "${!LEARN_PIDS[@]}"; do
+    wait "${LEARN_PIDS[$task]}"
+    kill "${LEARN_COPIERS[$task]}" 2>/dev/null
+    tail -n 3 "/tmp/learn_$task.log" | tr '\r' '\n' | tail -n 3 >> "$OUT/log.txt"
+    cp "/tmp/runs/$task/eval.csv" "$OUT/eval_$task.csv"; cp "/tmp/runs/$task/train.csv" "$OUT/train_$task.csv"
+  done
 }

@@ -14,7 +14,7 @@ OUT=${OUT:-/tmp/session_s}; mkdir -p "$OUT"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false WARP_CACHE_PATH=/tmp/warp_cache
 log "$(nvidia-smi --query-gpu=name,memory.total --format=csv,noheader); $(python3 -c 'import warp; print("warp", warp.__version__)' 2>&1 | tail -1)"
 part physics_warp "${PHYSICS_LIMIT:-70}" python3 -m robocot_jax.envs.physics_warp drawer-open-v3 4096 100
-part env_warp "${ENV_LIMIT:-100}" python3 -m robocot_jax.bench env --json --tasks drawer-open-v3 --backend warp \
+part env_warp "${ENV_LIMIT:-150}" python3 -m robocot_jax.bench env --json --tasks drawer-open-v3 --backend warp jax \
   --batch 4096 --steps 100 --repeats 2 --metaworld-steps 300
 part render "${RENDER_LIMIT:-190}" python3 -m robocot_jax.bench render --json --task drawer-open-v3 --camera corner2 \
   --repeats 2 --baseline-frames 64 --workers 16 --backend warp multiprocess --batch 4096 --size 84 224 --every 8 \

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Session 27, GPU call 1 of 3 (<= CALL_S, default 430 s): what needs no warp, while the call carries wheels/, .gl
-# and wheels_warp/a (the first half of warp-lang; session_s.sh brings the rest).
-# (1) issues 4 and 8: the training-iteration sweep at 32 and 128 vmapped seeds (state obs; 1 and 8 are in
-#     results/gpu_session6), compile excluded by bench's warm-up iteration;
-# (2) issue 2: raw mjx.step of the drawer scene at 4,096 envs with its boxes as committed / pads only / all fingers /
-#     absent (experiments/drawer_box_cost.py; the env bench of the jax backend runs beside warp in session_s.sh);
-# (3) issue 4: pixel observations at 8 and 32 seeds (host mujoco.Renderer) with what is left.
+# Session 27, GPU call 1 of 3 (<= ~570 s; carries wheels/, .gl and wheels_warp/a, the first half of warp-lang, which
+# session_s.sh completes): issue 6's full-scale default encoder (experiments/gpu/train_default_encoder.sh: corpus of
+# the 40 training tasks on WORKERS CPU processes with EGL, heldout pretraining; the reward report
+# is made on the CPU here from the cached paper10 rollouts)
+# and, beside it on the same GPU, issue 4's learning check on both tasks it names (drawer-close-v3 and
+# button-press-topdown-v3; oracle reward, state obs, seeds 0-2 x 16 envs, 200k frames, DrQ-v2's decaying std).
+# Both share the machine, so neither wall time is an alone figure.  The corpus stays in /tmp for later calls.
 # Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_r.sh
 set -uo pipefail
 source experiments/gpu/setup.sh
@@ -13,8 +13,10 @@ OUT=${OUT:-/tmp/session_r}; mkdir -p "$OUT"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false
 log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores; $(python3 -c \
   'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__)' 2>&1 | tail -1)"
-part sweep "${SWEEP_LIMIT:-190}" python3 -m robocot_jax.bench sweep --seeds 32 128 --iters 2 --json
-part box_cost "${BOX_LIMIT:-100}" python3 experiments/drawer_box_cost.py 4096
-left=$(( ${CALL_S:-430} - SECONDS )); [ "$left" -lt 30 ] && left=30
-part train_pixels "$left" python3 -m robocot_jax.bench train --obs pixels --seeds 8,32 --iters 2 --json
+for task in drawer-close-v3 button-press-topdown-v3; do
+  learn_check_start "$task" "linear(1.0,0.1,100000)" "${LEARN_LIMIT:-530}" 0.2
+done
+OUT=$OUT WORKERS=${WORKERS:-12} CORPUS_LIMIT=${CORPUS_LIMIT:-170} PRETRAIN_LIMIT=${PRETRAIN_LIMIT:-300} \
+  SKIP_EVAL=${SKIP_EVAL:-1} bash experiments/gpu/train_default_encoder.sh
+learn_check_finish
 log "session_r done"

@@ -4,8 +4,11 @@
 # Returns $OUT/default.tgz (params.safetensors, config.json, vocab.txt, card.md, loss.png, train_info.json,
 # reward_quality.json: unpack into assets/encoders/) and $OUT/log.txt (every stage's tail and timing).
 # Usage (repo root, GPU machine): bash experiments/gpu/train_default_encoder.sh
-# Knobs: SKIP_CORPUS=1 (use an existing $CORPUS), EPISODES (per behaviour kind and task), STEPS, BATCH, SEED,
-#   FAILURE_NEGATIVES (failure captions per task group as extra negatives; 4 as the shipped v5), WORKERS, GL (egl | osmesa), *_LIMIT (seconds).
+# Knobs: SKIP_CORPUS=1 (use an existing $CORPUS), EPISODES (per behaviour kind and task), STEPS, BATCH, SEED, LR,
+#   WARMUP, FAILURE_NEGATIVES (failure captions per task group as extra negatives), WORKERS, GL (egl | osmesa),
+#   *_LIMIT (seconds), SKIP_EVAL=1 (no report here: score the returned weights elsewhere, e.g. from a rollout cache).
+#   Defaults = v8's recipe (sessions 25-26 on the CPU: the corpus CLI's defaults, 5 failure negatives, lr 0.002,
+#   warmup 200, seed 1) at the encoder's default config and batch 256 instead of the CPU's small config and batch 64.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 source experiments/gpu/setup.sh
@@ -29,10 +32,11 @@ log "$(nvidia-smi --query-gpu=name,memory.total --format=csv,noheader), $(nproc)
   --episodes "$EPISODES" --size 64 --workers "$WORKERS"
 du -sh "$CORPUS" >> "$OUT/log.txt" 2>&1
 stage pretrain "${PRETRAIN_LIMIT:-240}" python3 -m robocot_jax.encoders.pretrain --corpus "$CORPUS" \
-  --out "$OUT/default" --split heldout --steps "$STEPS" --batch "$BATCH" --seed "${SEED:-0}" --failure-negatives "${FAILURE_NEGATIVES:-4}" \
+  --out "$OUT/default" --split heldout --steps "$STEPS" --batch "$BATCH" --seed "${SEED:-1}" --lr "${LR:-0.002}" \
+  --warmup "${WARMUP:-200}" --failure-negatives "${FAILURE_NEGATIVES:-5}" \
   --work-dir /tmp/pretrain_work \
   --time-limit $(( ${PRETRAIN_LIMIT:-240} - 90 ))  # the limit counts training steps; loading the corpus takes ~50 s
-stage evaluate "${EVAL_LIMIT:-150}" python3 -m robocot_jax.encoders.evaluate --encoder "$OUT/default" \
+[ "${SKIP_EVAL:-0}" = 1 ] || stage evaluate "${EVAL_LIMIT:-150}" python3 -m robocot_jax.encoders.evaluate --encoder "$OUT/default" \
   --tasks paper10 --episodes 4 --workers "$WORKERS" --write-card
 [ -d "$OUT/default" ] && tar czf "$OUT/default.tgz" -C "$OUT" default && rm -rf "$OUT/default"
 log done

@@ -53,8 +53,8 @@ learn_check_start() {  # learn_check_start TASK STDDEV_SCHEDULE LIMIT_S GPU_MEMO
   log "start learn $1 std $2 (limit ${3}s)"
   ( XLA_PYTHON_CLIENT_MEM_FRACTION=$4 timeout "$3" python3 -m robocot_jax.train --task "$1" --method oracle \
       --obs state --seeds 0,1,2 --envs_per_seed 16 --frames 200000 --video false --agent.stddev_schedule "$2" \
-      --out "$run" > "/tmp/learn_$task.log" 2>&1
-    echo "[$(date +%T)] end learn $task rc=$?" >> "$OUT/log.txt" ) &
+      --out "$run" > "/tmp/learn_$task.log" 2>&1; local rc=$?
+    echo "[$(date +%T)] end learn $task rc=$rc" >> "$OUT/log.txt" ) &
   LEARN_PIDS[$task]=$!
   ( while sleep 10; do cp "$run/eval.csv" "$OUT/eval_$task.csv" 2>/dev/null
       cp "$run/train.csv" "$OUT/train_$task.csv" 2>/dev/null; done ) &

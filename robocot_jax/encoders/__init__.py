@@ -23,6 +23,7 @@ ENCODERS: dict[str, str] = {
     "clip": "robocot_jax.encoders.clip",
     "s3d": "robocot_jax.encoders.s3d",
     "default": "robocot_jax.encoders.small",
+    "ensemble": "robocot_jax.encoders.ensemble",
 }
 
 

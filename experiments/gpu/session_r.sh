@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Session 27, GPU call 1 of 3 (<= ~570 s; carries wheels/, .gl and wheels_warp/a, the first half of warp-lang, which
+# Session 27, GPU call 1 of 3 (<= ~450 s; carries wheels/, .gl and wheels_warp/a, the first half of warp-lang, which
 # session_s.sh completes): issue 6's full-scale default encoder (experiments/gpu/train_default_encoder.sh: corpus of
 # the 40 training tasks on WORKERS CPU processes with EGL, heldout pretraining; the reward report
 # is made on the CPU here from the cached paper10 rollouts)
@@ -14,9 +14,9 @@ export XLA_PYTHON_CLIENT_PREALLOCATE=false
 log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores; $(python3 -c \
   'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__)' 2>&1 | tail -1)"
 for task in drawer-close-v3 button-press-topdown-v3; do
-  learn_check_start "$task" "linear(1.0,0.1,100000)" "${LEARN_LIMIT:-530}" 0.2
+  learn_check_start "$task" "linear(1.0,0.1,100000)" "${LEARN_LIMIT:-420}" 0.2
 done
-OUT=$OUT WORKERS=${WORKERS:-12} CORPUS_LIMIT=${CORPUS_LIMIT:-170} PRETRAIN_LIMIT=${PRETRAIN_LIMIT:-300} \
+OUT=$OUT WORKERS=${WORKERS:-12} CORPUS_LIMIT=${CORPUS_LIMIT:-150} PRETRAIN_LIMIT=${PRETRAIN_LIMIT:-250} \
   SKIP_EVAL=${SKIP_EVAL:-1} bash experiments/gpu/train_default_encoder.sh
 learn_check_finish
 log "session_r done"

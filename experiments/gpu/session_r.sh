@@ -5,7 +5,8 @@
 # is made on the CPU here from the cached paper10 rollouts)
 # and, beside it on the same GPU, issue 4's learning check on both tasks it names (drawer-close-v3 and
 # button-press-topdown-v3; oracle reward, state obs, seeds 0-2 x 16 envs, 200k frames, DrQ-v2's decaying std).
-# Both share the machine, so neither wall time is an alone figure.  SKIP_ENCODER=1: the learning checks alone.  The corpus stays in /tmp for later calls.
+# Both share the machine, so neither wall time is an alone figure.  The corpus stays in /tmp for later calls.
+# SKIP_ENCODER=1: the learning checks alone.
 # Usage (repo root, GPU machine): OUT=/path bash experiments/gpu/session_r.sh
 set -uo pipefail
 source experiments/gpu/setup.sh

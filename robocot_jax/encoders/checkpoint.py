@@ -115,6 +115,11 @@ def save_checkpoint(
     return folder
 
 
+def encoder_image_size(folder: str | Path) -> int:
+    """The frame side the checkpoint in `folder` was trained at (its config.json; 64 if it names none)."""
+    return int(json.loads((Path(folder) / "config.json").read_text())["config"].get("image_size", 64))
+
+
 def load_checkpoint(folder: str | Path, *, encoder: str) -> tuple[dict[str, Any], dict[str, Any], Path]:
     """Verify checksums and return (params tree, config dict, folder). Raises on any mismatch."""
     folder = Path(folder)

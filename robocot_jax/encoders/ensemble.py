@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from robocot_jax.encoders.base import Encoder
+from robocot_jax.encoders.checkpoint import encoder_image_size
 from robocot_jax.rewards.formulas import l2_normalize
 
 NAME = "ensemble"
@@ -85,10 +86,6 @@ def make_ensemble(members: Sequence[tuple[Encoder, Any]]) -> tuple[Encoder, dict
     return encoder, params
 
 
-def _image_size(folder: Path) -> int:
-    return int(json.loads((folder / CONFIG_FILE).read_text())["config"].get("image_size", 64))
-
-
 def save_ensemble(folder: str | Path, member_folders: Sequence[str | Path]) -> Path:
     """Copy the member checkpoint folders into `folder` (as member_0, member_1, ...) and write its config.json.
     Refuses an existing `folder`, so nothing already written is lost."""
@@ -99,7 +96,7 @@ def save_ensemble(folder: str | Path, member_folders: Sequence[str | Path]) -> P
     missing = [str(m) for m in sources if not (m / CONFIG_FILE).is_file()]
     if missing:
         raise ValueError(f"not checkpoint folders (no {CONFIG_FILE}): {missing}")
-    sizes = sorted({_image_size(m) for m in sources})
+    sizes = sorted({encoder_image_size(m) for m in sources})
     if len(sizes) != 1:
         raise ValueError(f"ensemble members must be trained at one image size; got {sizes}")
     names = [f"member_{i}" for i in range(len(sources))]

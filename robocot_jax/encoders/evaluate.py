@@ -43,6 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.stats import rankdata, spearmanr
 
+from robocot_jax.encoders.checkpoint import encoder_image_size
 from robocot_jax.encoders.corpus import resolve_tasks
 from robocot_jax.encoders.corpus_rollout import (EPISODE_KINDS, STORED_FIELDS, Episode, episode_index, episode_seed,
                                                  make_policy, make_source, rollout)
@@ -278,11 +279,6 @@ def resolve_encoder(spec: str):
         raise ValueError(f"--encoder must be a checkpoint folder or a name under {DEFAULT_DIR.parent}; got {spec!r}")
     encoder, params = load_checkpoint_folder(folder)
     return encoder, params, folder
-
-
-def encoder_image_size(folder: Path) -> int:
-    """The frame side the checkpoint in `folder` was trained at (its config.json; 64 if it names none)."""
-    return int(json.loads((Path(folder) / "config.json").read_text())["config"].get("image_size", 64))
 
 
 def run(encoder_spec: str, tasks: Sequence[str], cfg: EvalConfig, *, workers: int = 1,

@@ -9,8 +9,9 @@ scores zero-shot, for choosing among models without reading a paper task.  The v
 captions' words (plus synonyms), so a held-out task's object names are unknown words, as they would be for an
 encoder pretrained elsewhere.  Pairs with the same canonical caption are positives of each other
 (multi-positive targets), so the many windows that share a caption are not pushed apart.  Resumable: orbax
-checkpoints in `--work-dir` (default `.cache/pretrain/<out name>`); rerunning continues from the latest one.  Writes the checkpoint folder (`small.save_encoder`: params,
-config, vocab, sha256), `train_info.json`, `loss.png` and `card.md` into `--out`.
+checkpoints in `--work-dir` (default `.cache/pretrain/<out name>`); rerunning continues from the latest one.
+Writes the checkpoint folder (`small.save_encoder`: params, config, vocab, sha256), `train_info.json`, `loss.png`
+and `card.md` into `--out`.
 """
 
 from __future__ import annotations

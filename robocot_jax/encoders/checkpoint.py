@@ -117,7 +117,7 @@ def save_checkpoint(
 
 def encoder_image_size(folder: str | Path) -> int:
     """The frame side the checkpoint in `folder` was trained at (its config.json; 64 if it names none)."""
-    return int(json.loads((Path(folder) / "config.json").read_text())["config"].get("image_size", 64))
+    return int(json.loads((Path(folder) / CONFIG_FILE).read_text())["config"].get("image_size", 64))
 
 
 def load_checkpoint(folder: str | Path, *, encoder: str) -> tuple[dict[str, Any], dict[str, Any], Path]:

@@ -27,11 +27,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from robocot_jax.encoders.base import Encoder
-from robocot_jax.encoders.checkpoint import encoder_image_size
+from robocot_jax.encoders.checkpoint import CONFIG_FILE, encoder_image_size
 from robocot_jax.rewards.formulas import l2_normalize
 
 NAME = "ensemble"
-CONFIG_FILE = "config.json"
 
 
 def make_encoder(members: Sequence[tuple[Encoder, Any]] | None = None) -> Encoder:

@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     setup_rendering()
     enable_compilation_cache()
     from robocot_jax.encoders import load_encoder, shipped_weights
-    from robocot_jax.encoders.evaluate import auroc
+    from robocot_jax.encoders.reward_scores import auroc
     from robocot_jax.envs.tasks import PAPER10
     from robocot_jax.planner.judge_eval import episode_plan, judged_frames
     from robocot_jax.planner.judges import EncoderJudge

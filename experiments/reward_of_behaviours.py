@@ -59,7 +59,7 @@ def behaviour_episodes(task: str, size: int, camera: str, episodes: int, steps: 
 def robocot_episode_rewards(task: str, frames: np.ndarray, encoder, params, prompts=None) -> np.ndarray:
     """Sum over steps of the trainer's RoboCoT reward (`prompts`, a `PromptSet`, None: the shipped library's;
     the trainer's default windows), `[N, T, H, W, 3]` -> `[N]`."""
-    from robocot_jax.encoders.evaluate import score_frames
+    from robocot_jax.encoders.reward_scores import score_frames
     from robocot_jax.rewards.config import RewardConfig
 
     windows = RewardConfig()

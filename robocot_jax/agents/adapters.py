@@ -147,7 +147,8 @@ def make_rewarder(cfg: TrainConfig, env) -> tuple[Callable, Any, str]:
 
     prompts = task_prompts(cfg)
     encoder, params, description = load_reward_encoder(cfg.encoder, prompts)
-    embedded = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
+    embedded = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures,
+                             ensemble=cfg.reward.prompt_ensemble)
     reward_fn = make_reward_fn(dataclasses.replace(cfg.reward, method=cfg.method), encoder, params, embedded)
 
     def rewarder(traj, frames):

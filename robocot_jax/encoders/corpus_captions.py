@@ -161,6 +161,19 @@ def window_kind(
     return "idle"
 
 
+def wordings(text: str, groups: Sequence[Sequence[str]], limit: int = 32) -> tuple[str, ...]:
+    """Every wording of `text` that `paraphrase` can produce (each group's longest phrase found in `text` swapped
+    for each member of its group, all combinations), `text` itself first, in a fixed order, at most `limit`."""
+    if limit < 1:
+        raise ValueError(f"wordings: limit must be >= 1; got {limit}")
+    out = [text]
+    for group in groups:
+        found = next((p for p in sorted(group, key=len, reverse=True) if p in text), None)
+        if found is not None:
+            out = [w.replace(found, member, 1) for w in out for member in [found, *(m for m in group if m != found)]]
+    return tuple(dict.fromkeys(out))[:limit]
+
+
 def paraphrase(caption: str, rng: np.random.Generator, groups: Sequence[Sequence[str]]) -> str:
     """Swap each synonym-group phrase found in `caption` for a random member of its group."""
     out = caption

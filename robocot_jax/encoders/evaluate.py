@@ -6,11 +6,8 @@
 Per task, fresh rollouts (seeds unlike the corpus's) of the expert and of failure behaviours (`away`,
 `hover`, `random`) are rendered at the encoder's resolution from the trainer's camera (`corner2`; the corpus trains on
 all three corner cameras, and scores differ a lot between them) and cut into the trainer's reward windows
-(`RewardConfig`: W = 30 frames, stride 16, clips resampled to the encoder's frame count).  Scores per window:
-- robocot: paper eq. 3 through `rewards.make.compute_rewards` (positives = the planner library's sub-goal
-  prompts, negatives = its failure prompts);
-- roboclip: similarity of the window clip with the task instruction (RoboCLIP's score, per window);
-- clip: VLM-RM's reward (α = 0: cosine with the success description) on the window embedding.
+(`RewardConfig`: W = 30 frames, stride 16, clips resampled to the encoder's frame count), each scored by the
+RoboCoT, RoboCLIP and VLM-RM rewards (`encoders.reward_scores`; `--prompt-ensemble`: prompt ensembling).
 AUROC: expert windows (label 1) vs failure windows (label 0); also RoboCoT's AUROC against each failure kind alone
 (`auroc_robocot_vs_<kind>`, a diagnostic), and against the `--diagnostic-kinds` (default `stall`, the near miss,
 and `still`, zero action), which are rolled out and reported alone but kept out of the pooled AUROC so that it stays
@@ -30,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 import multiprocessing
 import sys
@@ -39,14 +35,14 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
-from scipy.stats import rankdata, spearmanr
+from scipy.stats import spearmanr
 
 from robocot_jax.encoders.checkpoint import encoder_image_size
 from robocot_jax.encoders.corpus import resolve_tasks
 from robocot_jax.encoders.corpus_rollout import (EPISODE_KINDS, STORED_FIELDS, Episode, episode_index, episode_seed,
                                                  make_policy, make_source, rollout)
+from robocot_jax.encoders.reward_scores import auroc, score_frames, thirds, window_scores
 from robocot_jax.utils.atomic import atomic_path
 
 POSITIVE_KIND = "expert"
@@ -67,6 +63,7 @@ class EvalConfig:
     window: int = 30
     stride: int = 16
     diagnostic_kinds: str = "stall,still"  # comma list of corpus_rollout.EPISODE_KINDS scored alone, not pooled
+    prompt_ensemble: bool = False  # RewardConfig.prompt_ensemble
 
     def __post_init__(self) -> None:
         bad = [k for k in self.diagnostics() if k not in EPISODE_KINDS or k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)]
@@ -80,16 +77,6 @@ class EvalConfig:
     def kinds(self) -> tuple[str, ...]:
         """Every kind rolled out: the expert, the pooled failures, the diagnostics."""
         return (POSITIVE_KIND, *FAILURE_EVAL_KINDS, *self.diagnostics())
-
-
-def auroc(positive: np.ndarray, negative: np.ndarray) -> float:
-    """P(score of a random positive > a random negative), ties counting half (Mann-Whitney U / n+ n-)."""
-    positive, negative = np.ravel(positive), np.ravel(negative)
-    if not len(positive) or not len(negative):
-        raise ValueError(f"auroc needs both classes; got {len(positive)} positives, {len(negative)} negatives")
-    ranks = rankdata(np.concatenate([positive, negative]))
-    u = ranks[: len(positive)].sum() - len(positive) * (len(positive) + 1) / 2
-    return float(u / (len(positive) * len(negative)))
 
 
 def task_rollouts(task: str, size: int, cfg: EvalConfig,
@@ -115,10 +102,11 @@ def task_rollouts(task: str, size: int, cfg: EvalConfig,
 
 def cached_rollouts(task: str, size: int, cfg: EvalConfig, cache: str | None = None) -> dict[str, list[Episode]]:
     """`task_rollouts`, loaded from / saved to `cache` (None: no cache) under a key of task, size and cfg less its
-    diagnostic kinds: one file per task holds every kind rolled so far, and a kind it lacks is rolled and added."""
+    diagnostic kinds and prompt option: one file per task holds every kind rolled so far, and a kind it lacks is
+    rolled and added."""
     if cache is None:
         return task_rollouts(task, size, cfg)
-    rollout_cfg = {k: v for k, v in dataclasses.asdict(cfg).items() if k != "diagnostic_kinds"}
+    rollout_cfg = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("diagnostic_kinds", "prompt_ensemble")}
     key = zlib.crc32(json.dumps([task, size, rollout_cfg], sort_keys=True).encode())
     path = Path(cache) / f"{task}_{size}px_{key:08x}.npz"
     stored: dict[str, list[Episode]] = {}
@@ -142,50 +130,7 @@ def score_episodes(encoder, params, task: str, episodes: Sequence[Episode], cfg:
                    prompts=None) -> dict[str, np.ndarray]:
     """Per-step scores `[N, T]` of each method (every step carries its window's score); `prompts` as score_frames."""
     return score_frames(encoder, params, task, np.stack([e.frames for e in episodes]), cfg.window, cfg.stride,
-                        prompts)
-
-
-def score_frames(encoder, params, task: str, frames: np.ndarray, window: int, stride: int,
-                 prompts=None) -> dict[str, np.ndarray]:
-    """`score_episodes` on frames uint8 `[N, T, H, W, 3]` under `prompts` (a `PromptSet`; None: the shipped
-    planner library's prompts for `task`)."""
-    from robocot_jax.planner.library import get_prompts
-    from robocot_jax.rewards.prompts import embed_prompts
-
-    prompts = get_prompts(task) if prompts is None else prompts
-    emb = embed_prompts(encoder, params, prompts.instruction, prompts.subgoals, prompts.failures)
-    goal = encoder.encode_text(params, jnp.asarray(encoder.tokenize([prompts.success])))
-    scores = _scorer(encoder, window, stride)(params, emb, goal, jnp.asarray(frames))
-    return {k: np.asarray(v) for k, v in scores.items()}
-
-
-@functools.lru_cache(maxsize=8)
-def _scorer(encoder, window: int, stride: int):
-    """Jitted (params, prompt embeddings, goal embedding, frames) -> per-step scores of every method."""
-    from robocot_jax.rewards import formulas, windows
-    from robocot_jax.rewards.config import RewardConfig
-    from robocot_jax.rewards.make import compute_rewards, encode_clips
-
-    rcfg = RewardConfig(method="robocot", window=window, stride=stride)
-
-    @jax.jit
-    def scores(params, emb, goal, frames):
-        n, t = frames.shape[:2]
-        valid = jnp.ones((n, t), bool)
-        robocot = compute_rewards(rcfg, encoder, params, emb, frames, jnp.zeros((n, t)), valid)
-        starts, ends = windows.window_bounds(windows.episode_lengths(valid), t, window, stride)
-        z = encode_clips(rcfg, encoder, params, frames, starts, ends)
-        per_step = windows.step_window_index(t, stride)
-        roboclip = formulas.similarity(z, emb.instruction, encoder.similarity)[..., 0][:, per_step]
-        clip = formulas.vlmrm_reward(z, goal, None, 0.0)[:, per_step]  # goal = the success description
-        return {"robocot": robocot, "roboclip": roboclip, "clip": clip}
-
-    return scores
-
-
-def window_scores(per_step: np.ndarray, stride: int) -> np.ndarray:
-    """One score per window (the value at each window's first step) from `[N, T]` per-step scores."""
-    return per_step[:, ::stride].ravel()
+                        prompts, cfg.prompt_ensemble)
 
 
 def evaluate_task(encoder, params, task: str, episodes: dict[str, list[Episode]], cfg: EvalConfig,
@@ -220,11 +165,6 @@ def success_profile(success: Sequence[float]) -> dict[str, float]:
     and the fraction of frames successful."""
     flags = np.asarray(success, dtype=float)
     return {"last": float(flags[-1]), "ever": float(flags.max()), "held": float(flags.mean())}
-
-
-def thirds(per_step: np.ndarray) -> list[float]:
-    """Means of per-step values `[N, T]` over the first, middle and last third of the steps."""
-    return [float(part.mean()) for part in np.array_split(per_step, 3, axis=1)]
 
 
 def episode_scores(per_step: np.ndarray, counts: Sequence[tuple[str, int]]) -> dict[str, Any]:
@@ -307,8 +247,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--tasks", default="paper10", help="paper10 | heldout | all | name,name,...")
     defaults = EvalConfig()
     for field in dataclasses.fields(EvalConfig):
-        parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
-                            default=getattr(defaults, field.name))
+        default = getattr(defaults, field.name)
+        kind = {"action": argparse.BooleanOptionalAction} if isinstance(default, bool) else {"type": type(default)}
+        parser.add_argument("--" + field.name.replace("_", "-"), default=default, **kind)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--rollout-cache", default=None, help="folder storing the rollouts for later runs")
     parser.add_argument("--prompts", default="", metavar="LIBRARY_JSON",

@@ -57,7 +57,7 @@ def episode_plan(episodes: int, mix: Mapping[str, float] = DEFAULT_MIX) -> list[
 def agreement(predicted: np.ndarray, truth: np.ndarray, confidence: np.ndarray | None = None) -> dict[str, Any]:
     """Confusion counts, precision / recall / accuracy and, given the judge's `confidence`, its AUROC against
     `truth` (threshold-free: P(a true success scores above a true failure)); None where undefined."""
-    from robocot_jax.encoders.evaluate import auroc
+    from robocot_jax.encoders.reward_scores import auroc
 
     predicted, truth = np.asarray(predicted, bool), np.asarray(truth, bool)
     tp = int(np.sum(predicted & truth))

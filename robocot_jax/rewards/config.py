@@ -28,6 +28,8 @@ class RewardConfig:
     vlmrm_alpha: VLM-RM's α in P = α ddᵀ/‖d‖² + (1-α) I; α = 0 is the plain cosine-similarity reward.
     encode_chunk: at most this many clips (or frames) per encoder call inside the jitted reward, run in
         sequence with `lax.map` (bounds activation memory for many envs x windows); 0 = all in one call.
+    prompt_ensemble: embed each prompt as the mean over its wordings under the captions' synonym groups
+        (`rewards.prompts.embed_texts`; CLIP-style prompt ensembling) instead of its one wording.
     """
 
     method: str = "robocot"
@@ -40,6 +42,7 @@ class RewardConfig:
     pool_frames: int = 8
     vlmrm_alpha: float = 0.0
     encode_chunk: int = 0
+    prompt_ensemble: bool = False
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

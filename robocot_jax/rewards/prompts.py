@@ -27,6 +27,26 @@ class PromptEmbeddings:
     baselines: jnp.ndarray
 
 
+def embed_texts(encoder: Encoder, params: Params, texts: Sequence[str], ensemble: bool = False) -> jnp.ndarray:
+    """`[N, D]` float32 embeddings of `texts` in one `encode_text` call.  `ensemble`: each text's embedding is the
+    mean over its wordings under the captions' synonym groups (`corpus_captions.wordings`, the pretraining's
+    paraphrases), each wording's embedding normalised first for cosine encoders (CLIP's prompt ensembling)."""
+    from robocot_jax.encoders.corpus_captions import synonym_groups, wordings
+
+    variants = [wordings(t, synonym_groups()) if ensemble else (t,) for t in texts]
+    flat = [w for group in variants for w in group]
+    if not flat:
+        raise ValueError("embed_texts: no texts given")
+    embedded = jax.jit(encoder.encode_text)(params, jnp.asarray(encoder.tokenize(flat))).astype(jnp.float32)
+    if not ensemble:
+        return embedded
+    if encoder.similarity == "cosine":
+        embedded = embedded / jnp.maximum(jnp.linalg.norm(embedded, axis=-1, keepdims=True), 1e-8)
+    owner = jnp.asarray([i for i, group in enumerate(variants) for _ in group])
+    return jax.ops.segment_sum(embedded, owner, num_segments=len(texts)) / jnp.asarray(
+        [len(group) for group in variants], jnp.float32)[:, None]
+
+
 def embed_prompts(
     encoder: Encoder,
     params: Params,
@@ -34,17 +54,16 @@ def embed_prompts(
     positives: Sequence[str] = (),
     negatives: Sequence[str] = (),
     baselines: Sequence[str] = (),
+    ensemble: bool = False,
 ) -> PromptEmbeddings:
-    """Tokenise and encode all prompts in one `encode_text` call; empty groups become `[0, D]`."""
+    """Encode all prompts in one `embed_texts` call (`ensemble` as there); empty groups become `[0, D]`."""
     if not isinstance(instruction, str) or not instruction.strip():
         raise ValueError(f"embed_prompts: instruction must be a non-empty string; got {instruction!r}")
     groups = [[instruction], list(positives), list(negatives), list(baselines)]
     for name, group in zip(("positives", "negatives", "baselines"), groups[1:]):
         if any(not isinstance(t, str) for t in group):
             raise ValueError(f"embed_prompts: {name} must be strings; got {group!r}")
-    texts = [t for group in groups for t in group]
-    tokens = jnp.asarray(encoder.tokenize(texts))
-    embedded = jax.jit(encoder.encode_text)(params, tokens).astype(jnp.float32)
+    embedded = embed_texts(encoder, params, [t for group in groups for t in group], ensemble)
     bounds = [0]
     for group in groups:
         bounds.append(bounds[-1] + len(group))

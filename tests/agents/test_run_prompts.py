@@ -25,8 +25,10 @@ def test_a_prompt_file_replaces_the_shipped_prompts_of_the_reward():
     assert adapters.task_prompts(variant) == get_prompts(TASK, VARIANT) != adapters.task_prompts(shipped)
     frames = np.random.default_rng(0).integers(0, 256, (1, 1, 40, 64, 64, 3), np.uint8)
     traj = types.SimpleNamespace(env_reward=np.zeros((1, 1, 40), np.float32))
-    rewards = [adapters.make_rewarder(cfg, None)[0](traj, frames) for cfg in (shipped, variant)]
-    assert rewards[0].shape == (1, 1, 40) and not np.allclose(rewards[0], rewards[1])
+    ensembled = dataclasses.replace(shipped, reward=dataclasses.replace(shipped.reward, prompt_ensemble=True))
+    rewards = [adapters.make_rewarder(cfg, None)[0](traj, frames) for cfg in (shipped, variant, ensembled)]
+    assert rewards[0].shape == rewards[2].shape == (1, 1, 40) and not np.allclose(rewards[0], rewards[1])
+    assert not np.allclose(rewards[0], rewards[2])  # `reward.prompt_ensemble` reaches the trainer's reward
 
 
 def test_the_run_keeps_its_prompts_and_refuses_a_resume_under_others(tmp_path):

@@ -77,6 +77,9 @@ def test_evaluate_end_to_end_on_a_tiny_encoder(tmp_path_factory, tmp_path, monke
     monkeypatch.setattr(evaluate, "task_rollouts", lambda *a: pytest.fail("the cached rollouts were not used"))
     again = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], cfg, cache=str(tmp_path / "cache"))
     assert again["rows"] == report["rows"]
+    ensembled = evaluate.run(str(tmp_path / "enc"), ["drawer-open-v3"], dataclasses.replace(cfg, prompt_ensemble=True),
+                             cache=str(tmp_path / "cache"))  # the prompt option keeps the rollouts' cache key
+    assert ensembled["config"]["prompt_ensemble"] and ensembled["rows"][0].keys() == report["rows"][0].keys()
     (row,) = report["rows"]
     for score in evaluate.SCORES:
         assert 0.0 <= row[f"auroc_{score}"] <= 1.0

@@ -277,7 +277,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     report["tasks_spec"] = args.tasks
     if args.write_card:
-        from robocot_jax.encoders.pretrain import write_card
+        from robocot_jax.encoders.card import write_card
 
         (Path(report["encoder"]) / REPORT).write_text(json.dumps(report, indent=1) + "\n")
         write_card(report["encoder"])

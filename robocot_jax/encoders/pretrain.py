@@ -30,6 +30,7 @@ import numpy as np
 import optax
 
 from robocot_jax.encoders import small
+from robocot_jax.encoders.card import TRAIN_INFO, write_card
 from robocot_jax.encoders.corpus import load_index, paper_tasks, split_rows
 from robocot_jax.encoders.corpus_batches import CorpusBatches, split_validation, training_texts
 from robocot_jax.encoders.corpus_captions import caption_tasks, failure_kinds
@@ -37,7 +38,7 @@ from robocot_jax.encoders.word_tokenizer import build_vocab
 from robocot_jax.rewards.formulas import l2_normalize
 from robocot_jax.utils.provenance import software_environment
 
-TRAIN_INFO, LOSS_PNG, CARD = "train_info.json", "loss.png", "card.md"
+LOSS_PNG = "loss.png"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,53 +227,6 @@ def plot_losses(losses: Sequence[float], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
-
-
-def write_card(folder: str | Path) -> Path:
-    """(Re)write `card.md` from `train_info.json`, `config.json` and, when present, evaluate's `reward_quality.json`."""
-    folder = Path(folder)
-    info = json.loads((folder / TRAIN_INFO).read_text())
-    files = json.loads((folder / "config.json").read_text())["files"]
-    c, m = info["config"], info["corpus_meta"]
-    lines = [f"# Encoder card: `{folder.name}` (small video-text encoder, `{info['split']}` split)", "",
-             "## Data",
-             f"- Caption corpus `{info['corpus']}`: {len(info['tasks'])} MetaWorld v3 tasks, "
-             f"{info['train_windows']} training + {info['val_windows']} validation windows; corpus config {m}.",
-             f"- Split `{info['split']}`" + (": the 10 paper tasks are excluded (their rewards are zero-shot)."
-                                             if info["split"] == "heldout" else ": all tasks.")
-             + (f" Development tasks also excluded (score them zero-shot to choose models): {c['dev_tasks']}."
-                if c.get("dev_tasks") else ""),
-             f"- Tasks trained on: {', '.join(info['tasks'])}.", "",
-             "## Training",
-             f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task, "
-             f"{c.get('failure_negatives', 0)} failure captions per task as extra negatives), lr {c['lr']} (warmup {c['warmup']}, cosine), "
-             f"symmetric multi-positive InfoNCE; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
-             f"device {info['device']}, {info['seconds_this_run']} s (last run).",
-             f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
-             "## Metrics", f"- Validation (held-out episodes of training tasks): {info['metrics']}."]
-    if info.get("selection"):  # how this model was picked among candidates (added by hand when shipping)
-        lines += ["", "## Selection", f"- {info['selection']}"]
-    report, evaluated = folder / "reward_quality.json", ""
-    if report.is_file():
-        rq = json.loads(report.read_text())
-        evaluated = f" --episodes {rq['episodes']} --camera {rq['camera']}"
-        lines += ["", f"Reward quality on `{rq['tasks_spec']}` ({rq['episodes']} episodes per kind, "
-                  f"source {rq['source']}, camera {rq['camera']}):", "", rq["table_markdown"]]
-    lines += ["", "## Checksums (verified on load)"] + [f"- `{k}`: `{v}`" for k, v in sorted(files.items())]
-    lines += ["", "## Rebuild",
-              f"    python -m robocot_jax.encoders.corpus --tasks heldout --out CORPUS --episodes {m.get('episodes', 'N')} "
-              f"--frames {m.get('frames', 'W')} --window-stride {m.get('window_stride', 'S')} "
-              + (f"--kinds {','.join(m['kinds'])} " if m.get("kinds") else "")
-              + (f"--cameras {','.join(m['cameras'])} " if m.get("cameras") else "") + "--workers K",
-              f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
-              f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
-              f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
-              f"--warmup {c['warmup']} " + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
-              + f"--encoder-config '{json.dumps(info['encoder_config'])}'",
-              f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10{evaluated} --write-card",
-              "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]
-    (folder / CARD).write_text("\n".join(lines), encoding="utf-8")
-    return folder / CARD
 
 
 def main(argv: Sequence[str] | None = None) -> int:

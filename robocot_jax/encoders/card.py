@@ -26,7 +26,9 @@ def write_card(folder: str | Path) -> Path:
              "## Training",
              f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task, "
              f"{c.get('failure_negatives', 0)} failure captions per task as extra negatives), lr {c['lr']} (warmup {c['warmup']}, cosine), "
-             f"symmetric multi-positive InfoNCE; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
+             "symmetric multi-positive InfoNCE" + (f"; saved weights: moving average, decay {c['ema']}"
+                                                   if c.get("ema") else "")
+             + f"; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
              f"device {info['device']}, {info['seconds_this_run']} s (last run).",
              f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
              "## Metrics", f"- Validation (held-out episodes of training tasks): {info['metrics']}."]
@@ -47,7 +49,7 @@ def write_card(folder: str | Path) -> Path:
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
               f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
-              f"--warmup {c['warmup']} " + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
+              f"--warmup {c['warmup']} " + (f"--ema {c['ema']} " if c.get("ema") else "") + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
               + f"--encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10{evaluated} --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]

@@ -11,7 +11,8 @@ encoder pretrained elsewhere.  Pairs with the same canonical caption are positiv
 (multi-positive targets), so the many windows that share a caption are not pushed apart.  Resumable: orbax
 checkpoints in `--work-dir` (default `.cache/pretrain/<out name>`); rerunning continues from the latest one.
 Writes the checkpoint folder (`small.save_encoder`: params, config, vocab, sha256), `train_info.json`, `loss.png`
-and `card.md` into `--out`.
+and `card.md` into `--out`.  `--ema D`: the saved model is an exponential moving average of the weights (decay D);
+the last weights are saved as a folder too, `<work-dir>/last_weights`.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from robocot_jax.encoders.word_tokenizer import build_vocab
 from robocot_jax.rewards.formulas import l2_normalize
 from robocot_jax.utils.provenance import software_environment
 
-LOSS_PNG = "loss.png"
+LOSS_PNG, LAST_WEIGHTS = "loss.png", "last_weights"  # LAST_WEIGHTS: under the work dir, with --ema
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,11 +60,14 @@ class PretrainConfig:
     failure_negatives: int = 0  # failure-kind captions of each group's task added as extra negative texts (0..#kinds)
     time_limit: float = 0.0  # seconds of training in this run (0: none); stops early, checkpoints, saves; rerun resumes
     dev_tasks: str = ""  # comma list of training tasks also left out (a development set scored zero-shot by evaluate)
+    ema: float = 0.0  # decay of an exponential moving average of the weights, saved as the model (0: off)
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PretrainConfig.{name} must be >= 1; got {getattr(self, name)}")
+        if not 0.0 <= self.ema < 1.0:
+            raise ValueError(f"PretrainConfig.ema must be in [0, 1) (0 = off); got {self.ema}")
         if self.time_limit < 0:
             raise ValueError(f"PretrainConfig.time_limit must be >= 0 (0 = no limit); got {self.time_limit}")
         if self.batch < 2:
@@ -103,16 +107,23 @@ def make_optimizer(cfg: PretrainConfig) -> optax.GradientTransformation:
     return optax.chain(optax.clip_by_global_norm(1.0), optax.adamw(schedule, weight_decay=cfg.weight_decay))
 
 
-def make_train_step(encoder, optimizer):
+def make_train_step(encoder, optimizer, ema: float = 0.0):
+    """(params, opt_state, ema_params, step, clips, tokens, ids) -> (params, opt_state, ema_params, loss).  With
+    `ema` > 0 the average's decay is min(ema, (1 + step) / (10 + step)) (so the initial weights fade fast);
+    with 0 `ema_params` passes through untouched."""
     def loss_fn(params, clips, tokens, ids):
         return clip_loss(encoder.encode_video(params, clips), encoder.encode_text(params, tokens), ids,
                          params["logit_scale"])
 
     @jax.jit
-    def step(params, opt_state, clips, tokens, ids):
+    def step(params, opt_state, ema_params, step_index, clips, tokens, ids):
         loss, grads = jax.value_and_grad(loss_fn)(params, clips, tokens, ids)
         updates, opt_state = optimizer.update(grads, opt_state, params)
-        return optax.apply_updates(params, updates), opt_state, loss
+        params = optax.apply_updates(params, updates)
+        if ema:
+            decay = jnp.minimum(ema, (1.0 + step_index) / (10.0 + step_index))
+            ema_params = jax.tree.map(lambda e, p: decay * e + (1.0 - decay) * p, ema_params, params)
+        return params, opt_state, ema_params, loss
 
     return step
 
@@ -155,6 +166,8 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     optimizer = make_optimizer(cfg)
     params = encoder.init(jax.random.PRNGKey(cfg.seed))
     state = {"params": params, "opt_state": optimizer.init(params), "step": jnp.asarray(0, jnp.int32)}
+    if cfg.ema:
+        state["ema"] = params
     work = Path(work_dir) if work_dir else small.DEFAULT_DIR.parents[2] / ".cache" / "pretrain" / Path(out).name
     ckpt = Checkpointer(work, keep=2)
     losses: list[float] = []
@@ -165,21 +178,23 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
                              f"delete {work} to start over")
         losses = list(meta["losses"])
     start = int(state["step"])
-    step_fn = make_train_step(encoder, optimizer)
-    params, opt_state = state["params"], state["opt_state"]
+    step_fn = make_train_step(encoder, optimizer, cfg.ema)
+    params, opt_state, ema_params = state["params"], state["opt_state"], state.get("ema", {})
     t0 = time.time()
     bar = _bar(range(start, cfg.steps), cfg.steps, start, progress)
     for step in bar:
         rng = np.random.default_rng([cfg.seed, step])  # per-step stream: a resumed run draws the same batches
         clips, captions, ids = batches.sample(rng, cfg.batch, cfg.group, cfg.failure_negatives)
-        params, opt_state, loss = step_fn(params, opt_state, jnp.asarray(clips), jnp.asarray(encoder.tokenize(captions)),
-                                          jnp.asarray(ids))
+        params, opt_state, ema_params, loss = step_fn(params, opt_state, ema_params, jnp.asarray(step, jnp.float32),
+                                                      jnp.asarray(clips), jnp.asarray(encoder.tokenize(captions)),
+                                                      jnp.asarray(ids))
         losses.append(float(loss))
         if hasattr(bar, "set_postfix") and step % 20 == 0:
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
         out_of_time = bool(cfg.time_limit) and time.time() - t0 > cfg.time_limit
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps or out_of_time:
-            state = {"params": params, "opt_state": opt_state, "step": jnp.asarray(step + 1, jnp.int32)}
+            state = {"params": params, "opt_state": opt_state, "step": jnp.asarray(step + 1, jnp.int32),
+                     **({"ema": ema_params} if cfg.ema else {})}
             ckpt.save(step + 1, state, {"losses": losses, "vocab": vocab})
         if out_of_time:
             print(f"pretrain: time limit {cfg.time_limit:.0f} s reached at step {step + 1} of {cfg.steps}; saved "
@@ -187,15 +202,20 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
             break
     ckpt.close()
     seconds = time.time() - t0
-    val = retrieval_accuracy(encoder, params, CorpusBatches(corpus, val_rows, num_frames=enc_cfg.num_frames)) \
-        if val_rows else {}
-    out = Path(out)
+    val_batches = CorpusBatches(corpus, val_rows, num_frames=enc_cfg.num_frames) if val_rows else None
+    score = lambda p: retrieval_accuracy(encoder, p, val_batches) if val_batches else {}  # noqa: E731
+    out, last_metrics = Path(out), {}
+    if cfg.ema:  # the average is the model; the last weights go beside the checkpoints, loadable as a folder
+        small.save_encoder(work / LAST_WEIGHTS, jax.tree.map(np.asarray, params), enc_cfg, vocab)
+        last_metrics, params = score(params), ema_params
+    val = score(params)
     small.save_encoder(out, jax.tree.map(np.asarray, params), enc_cfg, vocab)
     info = {"corpus": str(corpus), "split": cfg.split, "tasks": sorted({r["task"] for r in rows}),
             "train_windows": len(train_rows), "val_windows": len(val_rows), "vocab_size": len(vocab),
             "config": dataclasses.asdict(cfg), "encoder_config": dataclasses.asdict(enc_cfg),
             "steps_done": len(losses), "resumed_from": start, "seconds_this_run": round(seconds, 1), "device": jax.devices()[0].device_kind,
             "final_loss_mean_last_100": float(np.mean(losses[-100:])) if losses else None, "metrics": val,
+            **({"last_weights": str(work / LAST_WEIGHTS), "last_weights_metrics": last_metrics} if cfg.ema else {}),
             "corpus_meta": json.loads((Path(corpus) / "meta.json").read_text()).get("config", {})
             if (Path(corpus) / "meta.json").is_file() else {},
             "train_data_sha256": batches.fingerprint(), "software": software_environment()}

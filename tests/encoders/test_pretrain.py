@@ -180,3 +180,45 @@ def test_heldout_pretrain_never_sees_a_paper_task_and_ships_a_loadable_folder(tm
     (out / "params.safetensors").write_bytes(bytes(blob))
     with pytest.raises(ValueError, match="sha256 mismatch"):
         load_encoder("default", str(out))
+
+
+def test_ema_step_averages_the_weights_with_a_warmed_up_decay():
+    import types
+
+    import optax
+
+    from robocot_jax.encoders.pretrain import make_train_step
+
+    enc = types.SimpleNamespace(encode_video=lambda p, clips: clips @ p["w"], encode_text=lambda p, tokens: tokens)
+    params = {"w": jnp.eye(3), "logit_scale": jnp.asarray(1.0)}
+    opt = optax.sgd(0.5)
+    clips, tokens, ids = jnp.eye(3), jnp.eye(3)[::-1], jnp.arange(3)
+    plain = make_train_step(enc, opt)(params, opt.init(params), {}, jnp.asarray(0.0), clips, tokens, ids)
+    assert plain[2] == {}  # ema off: nothing averaged
+    for step_index, decay in ((0.0, 0.1), (1000.0, 0.9)):  # min(0.9, (1 + s) / (10 + s))
+        new, _, ema, _ = make_train_step(enc, opt, 0.9)(params, opt.init(params), params, jnp.asarray(step_index),
+                                                        clips, tokens, ids)
+        np.testing.assert_allclose(ema["w"], decay * params["w"] + (1 - decay) * new["w"], rtol=1e-6)
+        np.testing.assert_allclose(new["w"], plain[0]["w"])
+
+
+def test_ema_pretrain_saves_the_average_resumes_it_and_keeps_the_last_weights(tmp_path_factory, tmp_path):
+    from robocot_jax.encoders import load_checkpoint_folder
+
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    for bad in (1.0, -0.1):
+        with pytest.raises(ValueError, match="ema must be in"):
+            PretrainConfig(ema=bad)
+    cfg = PretrainConfig(steps=4, batch=8, warmup=1, checkpoint_every=2, val_fraction=0.0, ema=0.9)
+    kw = dict(encoder_config=TINY_ENCODER, progress=False)
+    info = pretrain(folder, tmp_path / "whole", cfg, work_dir=tmp_path / "w1", **kw)
+    pretrain(folder, tmp_path / "cut", PretrainConfig(**{**cfg.__dict__, "steps": 2}), work_dir=tmp_path / "w2", **kw)
+    pretrain(folder, tmp_path / "cut", cfg, work_dir=tmp_path / "w2", **kw)  # resumes at step 2, average included
+    (_, whole), (_, cut) = load_checkpoint_folder(tmp_path / "whole"), load_checkpoint_folder(tmp_path / "cut")
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6), whole, cut)
+    assert info["last_weights"] == str(tmp_path / "w1" / "last_weights")
+    _, last = load_checkpoint_folder(info["last_weights"])
+    assert not np.allclose(last["logit_scale"], whole["logit_scale"]) or any(
+        not np.allclose(a, b) for a, b in zip(jax.tree.leaves(last), jax.tree.leaves(whole)))
+    card = (tmp_path / "whole" / "card.md").read_text()
+    assert "moving average, decay 0.9" in card and "--ema 0.9 " in card

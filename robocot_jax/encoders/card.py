@@ -49,7 +49,8 @@ def write_card(folder: str | Path) -> Path:
               f"    python -m robocot_jax.encoders.pretrain --corpus CORPUS --out {folder} --split {info['split']} "
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
               f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
-              f"--warmup {c['warmup']} " + (f"--ema {c['ema']} " if c.get("ema") else "") + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
+              f"--warmup {c['warmup']} " + (f"--ema {c['ema']} " if c.get("ema") else "")
+              + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
               + f"--encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10{evaluated} --write-card",
               "GPU full scale: `experiments/gpu/train_default_encoder.sh`.", ""]

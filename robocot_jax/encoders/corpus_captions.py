@@ -161,6 +161,11 @@ def window_kind(
     return "idle"
 
 
+def _longest_found(text: str, group: Sequence[str]) -> str | None:
+    """The longest phrase of a synonym `group` that occurs in `text` (None: none does)."""
+    return next((p for p in sorted(group, key=len, reverse=True) if p in text), None)
+
+
 def wordings(text: str, groups: Sequence[Sequence[str]], limit: int = 32) -> tuple[str, ...]:
     """Every wording of `text` that `paraphrase` can produce (each group's longest phrase found in `text` swapped
     for each member of its group, all combinations), `text` itself first, in a fixed order, at most `limit`."""
@@ -168,7 +173,7 @@ def wordings(text: str, groups: Sequence[Sequence[str]], limit: int = 32) -> tup
         raise ValueError(f"wordings: limit must be >= 1; got {limit}")
     out = [text]
     for group in groups:
-        found = next((p for p in sorted(group, key=len, reverse=True) if p in text), None)
+        found = _longest_found(text, group)
         if found is not None:
             out = [w.replace(found, member, 1) for w in out for member in [found, *(m for m in group if m != found)]]
     return tuple(dict.fromkeys(out))[:limit]
@@ -178,8 +183,7 @@ def paraphrase(caption: str, rng: np.random.Generator, groups: Sequence[Sequence
     """Swap each synonym-group phrase found in `caption` for a random member of its group."""
     out = caption
     for group in groups:
-        for phrase in sorted(group, key=len, reverse=True):
-            if phrase in out:
-                out = out.replace(phrase, group[int(rng.integers(len(group)))], 1)
-                break
+        found = _longest_found(out, group)
+        if found is not None:
+            out = out.replace(found, group[int(rng.integers(len(group)))], 1)
     return out

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 
 from robocot_jax.encoders.base import Encoder, Params
+from robocot_jax.rewards.formulas import l2_normalize
 
 
 @flax.struct.dataclass
@@ -41,7 +42,7 @@ def embed_texts(encoder: Encoder, params: Params, texts: Sequence[str], ensemble
     if not ensemble:
         return embedded
     if encoder.similarity == "cosine":
-        embedded = embedded / jnp.maximum(jnp.linalg.norm(embedded, axis=-1, keepdims=True), 1e-8)
+        embedded = l2_normalize(embedded)
     owner = jnp.asarray([i for i, group in enumerate(variants) for _ in group])
     return jax.ops.segment_sum(embedded, owner, num_segments=len(texts)) / jnp.asarray(
         [len(group) for group in variants], jnp.float32)[:, None]

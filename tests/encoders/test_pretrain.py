@@ -218,7 +218,6 @@ def test_ema_pretrain_saves_the_average_resumes_it_and_keeps_the_last_weights(tm
     jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6), whole, cut)
     assert info["last_weights"] == str(tmp_path / "w1" / "last_weights")
     _, last = load_checkpoint_folder(info["last_weights"])
-    assert not np.allclose(last["logit_scale"], whole["logit_scale"]) or any(
-        not np.allclose(a, b) for a, b in zip(jax.tree.leaves(last), jax.tree.leaves(whole)))
+    assert any(not np.allclose(a, b) for a, b in zip(jax.tree.leaves(last), jax.tree.leaves(whole)))
     card = (tmp_path / "whole" / "card.md").read_text()
     assert "moving average, decay 0.9" in card and "--ema 0.9 " in card

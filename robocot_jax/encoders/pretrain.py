@@ -149,6 +149,18 @@ def retrieval_accuracy(encoder, params, batches: CorpusBatches, chunk: int = 256
     return {"val_caption_top1": float(np.mean(hits)), "val_windows": len(hits)}
 
 
+def check_resumable(meta: dict, vocab: list[str], ema: float, work: Path) -> None:
+    """Refuse, naming the setting, to resume a work dir saved with another vocabulary or `--ema` on/off (the decay
+    may change: it only weights later steps).  Checkpoints older than the `ema` entry skip that check."""
+    if meta.get("vocab") != vocab:
+        raise ValueError(f"checkpoint in {work} was trained with another vocabulary (corpus or split changed); "
+                         f"delete {work} to start over")
+    if "ema" in meta and bool(meta["ema"]) != bool(ema):
+        raise ValueError(f"checkpoint in {work} was saved with --ema {meta['ema']} and this run asks for --ema {ema}: "
+                         f"an average {'is' if meta['ema'] else 'is not'} kept there; rerun with "
+                         f"--ema {meta['ema']} or delete {work} to start over")
+
+
 def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_dir: str | Path | None = None,
              encoder_config: small.SmallEncoderConfig | None = None, progress: bool = True) -> dict[str, Any]:
     """Train, checkpoint (resumable), save the encoder folder; returns the train-info dict."""
@@ -172,10 +184,8 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     ckpt = Checkpointer(work, keep=2)
     losses: list[float] = []
     if ckpt.latest_step() is not None:
+        check_resumable(ckpt.read_meta(), vocab, cfg.ema, work)
         state, meta = ckpt.restore(state)
-        if meta.get("vocab") != vocab:
-            raise ValueError(f"checkpoint in {work} was trained with another vocabulary (corpus or split changed); "
-                             f"delete {work} to start over")
         losses = list(meta["losses"])
     start = int(state["step"])
     step_fn = make_train_step(encoder, optimizer, cfg.ema)
@@ -195,7 +205,7 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps or out_of_time:
             state = {"params": params, "opt_state": opt_state, "step": jnp.asarray(step + 1, jnp.int32),
                      **({"ema": ema_params} if cfg.ema else {})}
-            ckpt.save(step + 1, state, {"losses": losses, "vocab": vocab})
+            ckpt.save(step + 1, state, {"losses": losses, "vocab": vocab, "ema": cfg.ema})
         if out_of_time:
             print(f"pretrain: time limit {cfg.time_limit:.0f} s reached at step {step + 1} of {cfg.steps}; saved "
                   f"(rerun with the same --work-dir to continue)")

@@ -27,11 +27,20 @@ class Checkpointer:
     def latest_step(self) -> int | None:
         return self.manager.latest_step()
 
-    def restore(self, like: Any, step: int | None = None) -> tuple[Any, dict]:
-        """Restore into the structure/shapes/dtypes of `like` (a freshly initialised state)."""
+    def _step(self, step: int | None) -> int:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint under {self.manager.directory}")
+        return step
+
+    def read_meta(self, step: int | None = None) -> dict:
+        """The JSON metadata alone (latest step by default): checks a resume's settings before the state's
+        restore, whose tree error would not name the setting that differs."""
+        return self.manager.restore(self._step(step), args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+
+    def restore(self, like: Any, step: int | None = None) -> tuple[Any, dict]:
+        """Restore into the structure/shapes/dtypes of `like` (a freshly initialised state)."""
+        step = self._step(step)
         abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), like)
         args = ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore())
         restored = self.manager.restore(step, args=args)

@@ -221,3 +221,9 @@ def test_ema_pretrain_saves_the_average_resumes_it_and_keeps_the_last_weights(tm
     assert any(not np.allclose(a, b) for a, b in zip(jax.tree.leaves(last), jax.tree.leaves(whole)))
     card = (tmp_path / "whole" / "card.md").read_text()
     assert "moving average, decay 0.9" in card and "--ema 0.9 " in card
+    # resuming that work dir without --ema is refused by name before orbax's restore, and nothing there is lost
+    saved = sorted(p.name for p in (tmp_path / "w1").rglob("*"))
+    with pytest.raises(ValueError, match=r"saved with --ema 0.9 and this run asks for --ema 0.0"):
+        pretrain(folder, tmp_path / "whole", PretrainConfig(**{**cfg.__dict__, "steps": 6, "ema": 0.0}),
+                 work_dir=tmp_path / "w1", **kw)
+    assert sorted(p.name for p in (tmp_path / "w1").rglob("*")) == saved

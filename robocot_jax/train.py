@@ -44,14 +44,38 @@ SHORT_RUN = TrainConfig(
 )
 
 
-def describe_short_run() -> str:
-    """The fields where SHORT_RUN differs from the paper defaults (TrainConfig()), as 'key=value' pairs."""
+# What a resume may change: the run's length, its bookkeeping and where it executes.  Everything else (task, seeds,
+# envs, networks, replay, reward, judge, ...) is the experiment or the checkpoint's shapes: a resumed run must be
+# the same one continued, so another value is refused before anything in the run directory is rewritten.
+# `prompts` may name another file: `record_prompts` then checks that its prompts are the ones the run started with.
+RESUME_MAY_CHANGE = frozenset({"frames", "out", "physics", "native_threads", "eval_every_frames", "eval_episodes",
+                               "eval_envs", "checkpoint_every_frames", "keep_checkpoints", "render_backend", "video",
+                               "prompts"})
+
+
+def flat_fields(cfg: TrainConfig) -> dict:
+    """Every config field by its flag name ('agent.lr'), with its value."""
     def flat(data, prefix=""):
         for key, value in data.items():
             yield from flat(value, f"{prefix}{key}.") if isinstance(value, dict) else [(prefix + key, value)]
 
-    paper = dict(flat(to_dict(TrainConfig())))
-    return ", ".join(f"{k}={v}" for k, v in flat(to_dict(SHORT_RUN)) if paper[k] != v)
+    return dict(flat(to_dict(cfg)))
+
+
+def describe_short_run() -> str:
+    """The fields where SHORT_RUN differs from the paper defaults (TrainConfig()), as 'key=value' pairs."""
+    paper = flat_fields(TrainConfig())
+    return ", ".join(f"{k}={v}" for k, v in flat_fields(SHORT_RUN).items() if paper[k] != v)
+
+
+def check_resume_overrides(recorded: TrainConfig, cfg: TrainConfig, run_dir: str) -> None:
+    """Refuse flags that would change the experiment being resumed, naming each with both values."""
+    old, new = flat_fields(recorded), flat_fields(cfg)
+    changed = [f"--{k} {old[k]!r} -> {new[k]!r}" for k in new if new[k] != old[k] and k not in RESUME_MAY_CHANGE]
+    if changed:
+        raise ValueError(f"--resume {run_dir} cannot change {', '.join(changed)}: a resumed run continues the same "
+                         f"experiment (it may change only {', '.join(sorted(RESUME_MAY_CHANGE - {'out'}))}); "
+                         f"start a new --out for another setting")
 
 
 def parse_args(argv: list[str]) -> tuple[TrainConfig, Path, bool]:
@@ -65,6 +89,7 @@ def parse_args(argv: list[str]) -> tuple[TrainConfig, Path, bool]:
     if args.resume:
         base = load_json(Path(args.resume) / "config.json")
         cfg = apply_overrides(dataclasses.replace(base, out=args.resume), args)
+        check_resume_overrides(base, cfg, args.resume)
         return cfg, Path(args.resume), True
     cfg = apply_overrides(SHORT_RUN if not argv else TrainConfig(), args)
     return cfg, Path(cfg.out), False

@@ -90,6 +90,18 @@ def test_a_run_ended_short_keeps_the_eval_and_checkpoint_schedule_for_resume(tmp
     assert ckpts == [400, 800, 1000, 1200, 1600, 2000, 2400]
 
 
+def test_resume_refuses_a_changed_experiment_and_keeps_its_config(uninterrupted, capsys):
+    """Seeds (or any field outside train.RESUME_MAY_CHANGE) changed on resume would not fit the checkpoint and
+    would have overwritten config.json: refused by name, with the run directory as it was."""
+    before = {p: p.read_bytes() for p in uninterrupted.rglob("*") if p.is_file()}
+    for flags, named in ((["--seeds", "0,1,2"], "--seeds (0, 1) -> (0, 1, 2)"),
+                         (["--agent.lr", "3e-4", "--frames", "4800"], "--agent.lr 0.0001 -> 0.0003")):
+        assert train.main(["--resume", str(uninterrupted), *flags]) == 2
+        err = capsys.readouterr().err
+        assert named in err and "start a new --out" in err and "--frames" not in err.split("may change")[0]
+    assert {p: p.read_bytes() for p in uninterrupted.rglob("*") if p.is_file()} == before
+
+
 def test_nan_stops_with_step_seed_and_checkpoint(tmp_path, capsys):
     out = tmp_path / "nan"
     args = [a if a != "2400" else "400" for a in TINY] + ["--agent.lr", "nan", "--out", str(out), "--video", "false"]

@@ -120,7 +120,7 @@ def build_task(task: str, out: str, cfg: CorpusConfig) -> tuple[list[dict], list
     """
     inline = cfg.render_backend == INLINE
     rows: list[dict] = []
-    pending: list[tuple[str, str, Episode]] = []
+    pending: list[tuple[str, str, str, Episode]] = []
     sources: dict[str, Any] = {}
     try:
         for rep in range(cfg.episodes):
@@ -129,16 +129,17 @@ def build_task(task: str, out: str, cfg: CorpusConfig) -> tuple[list[dict], list
                 sources[camera] = make_source(cfg.source, task, cfg.size, camera, render=inline)
             for kind in cfg.kinds:
                 rel = f"episodes/{task}/{kind}_{rep:03d}.npz"
-                episode = _stored_episode(Path(out) / rel, cfg, camera)
+                seed = episode_seed(cfg.seed, task, episode_index(kind, rep))
+                origin = f"{cfg.source} seed {seed}"
+                episode = _stored_episode(Path(out) / rel, cfg, camera, origin)
                 if episode is None:
-                    seed = episode_seed(cfg.seed, task, episode_index(kind, rep))
                     policy = make_policy(kind, task, np.random.default_rng(seed))
                     episode = rollout(sources[camera], policy, seed=seed, steps=cfg.steps, frame_every=cfg.frame_every,
                                       render=inline)
                     if inline:
-                        save_episode(Path(out) / rel, episode, camera)
+                        save_episode(Path(out) / rel, episode, camera, origin)
                     else:
-                        pending.append((rel, camera, episode))
+                        pending.append((rel, camera, origin, episode))
                 rows += caption_rows(task, episode, cfg, kind=kind, rel_file=rel, camera=camera)
         setups = {} if inline else {camera: source.render_setup() for camera, source in sources.items()}
     finally:
@@ -147,38 +148,40 @@ def build_task(task: str, out: str, cfg: CorpusConfig) -> tuple[list[dict], list
     return rows, pending, setups
 
 
-def render_pending(out: str | Path, pending: list[tuple[str, str, Episode]], setups: dict, cfg: CorpusConfig,
+def render_pending(out: str | Path, pending: list[tuple[str, str, str, Episode]], setups: dict, cfg: CorpusConfig,
                    workers: int = 0) -> None:
     """Draw the frames of `build_task`'s pending episodes with `cfg.render_backend`, one batch per camera; store."""
-    by_camera: dict[str, list[tuple[str, Episode]]] = {}
-    for rel, camera, episode in pending:
-        by_camera.setdefault(camera, []).append((rel, episode))
+    by_camera: dict[str, list[tuple[str, str, Episode]]] = {}
+    for rel, camera, origin, episode in pending:
+        by_camera.setdefault(camera, []).append((rel, origin, episode))
     for camera, items in by_camera.items():
-        rendered = render_episodes(setups[camera], [e for _, e in items], cfg.size, cfg.render_backend, workers=workers)
-        for (rel, _), episode in zip(items, rendered):
-            save_episode(Path(out) / rel, episode, camera)
+        rendered = render_episodes(setups[camera], [e for *_, e in items], cfg.size, cfg.render_backend,
+                                   workers=workers)
+        for (rel, origin, _), episode in zip(items, rendered):
+            save_episode(Path(out) / rel, episode, camera, origin)
 
 
-def save_episode(path: Path, episode: Episode, camera: str) -> None:
-    """Write an episode file atomically (never leave a half-written episode), with the camera it was filmed from."""
+def save_episode(path: Path, episode: Episode, camera: str, origin: str) -> None:
+    """Write an episode file atomically (never half-written), with its camera and origin (source, rollout seed)."""
     with atomic_path(path, suffix=".npz") as tmp:
-        np.savez(tmp, camera=np.array(camera), **episode.arrays())
+        np.savez(tmp, camera=np.array(camera), origin=np.array(origin), **episode.arrays())
 
 
-def _stored_episode(path: Path, cfg: CorpusConfig, camera: str) -> Episode | None:
-    """A complete episode already on disk with this config's frame count, size and camera (a resumed build), else None.
-
-    Files written before episodes recorded their camera are taken as filmed from `camera`."""
+def _stored_episode(path: Path, cfg: CorpusConfig, camera: str, origin: str) -> Episode | None:
+    """A complete episode on disk with this config's frame count, size, camera and origin (a resumed build), else None
+    (another --seed or --source rolls out again).  Files older than the camera (origin) record count as `camera`."""
     if not path.is_file():
         return None
     try:
         with np.load(path) as data:
             stored = Episode(**{name: data[name] for name in STORED_FIELDS})
             stored_camera = str(data["camera"]) if "camera" in data.files else camera
+            stored_origin = str(data["origin"]) if "origin" in data.files else origin
     except (OSError, ValueError, KeyError, zipfile.BadZipFile):  # a file cut short by a killed build
         return None
     expected = (cfg.steps // cfg.frame_every + 1, cfg.size, cfg.size, 3)
-    return stored if stored.frames.shape == expected and stored_camera == camera else None
+    same = stored.frames.shape == expected and stored_camera == camera and stored_origin == origin
+    return stored if same else None
 
 
 def _build_task_star(job: tuple[str, str, CorpusConfig]) -> tuple[list[dict], list, dict]:

@@ -187,6 +187,17 @@ def test_cameras_choose_the_view_and_a_rebuild_never_reuses_another_cameras_epis
         assert str(data["camera"]) == "corner"
         assert np.abs(data["frames"].astype(float) - corner2_frames).mean() > 5  # rendered again, from corner
     assert json.loads((folder / "meta.json").read_text())["config"]["cameras"] == ["corner"]
+    # another --seed into the same folder rolls the episode out again (it once reused the other seed's rollout)
+    corner = dataclasses.replace(cfg, cameras=("corner",))
+    with np.load(folder / rows[0]["file"]) as data:
+        seed0_hand = data["hand"].copy()
+    corpus.build_corpus(("reach-v3",), folder, dataclasses.replace(corner, seed=1), progress=False)
+    with np.load(folder / rows[0]["file"]) as data:
+        assert np.abs(data["hand"] - seed0_hand).max() > 1e-3
+        assert str(data["origin"]) == f"metaworld seed {corpus.episode_seed(1, 'reach-v3', 0)}"
+    fresh = tmp_path / "seed1"
+    corpus.build_corpus(("reach-v3",), fresh, dataclasses.replace(corner, seed=1), progress=False)
+    assert corpus.load_index(fresh) == corpus.load_index(folder)  # as if built fresh with seed 1
     with pytest.raises(ValueError, match="cameras must be a non-empty list"):
         dataclasses.replace(TINY_CORPUS, cameras=("top",))
     with pytest.raises(ValueError, match="cameras must be a non-empty list"):

@@ -66,6 +66,12 @@ class EvalConfig:
     prompt_ensemble: bool = False  # RewardConfig.prompt_ensemble
 
     def __post_init__(self) -> None:
+        for name in ("episodes", "steps", "frame_every", "window", "stride"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1; got {getattr(self, name)}")
+        if self.steps // self.frame_every + 1 < self.window:
+            raise ValueError(f"--steps {self.steps} at --frame-every {self.frame_every} gives "
+                             f"{self.steps // self.frame_every + 1} frames, fewer than --window {self.window}")
         bad = [k for k in self.diagnostics() if k not in EPISODE_KINDS or k in (POSITIVE_KIND, *FAILURE_EVAL_KINDS)]
         if bad:
             raise ValueError(f"diagnostic_kinds must be episode kinds other than {POSITIVE_KIND} and "

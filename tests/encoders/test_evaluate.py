@@ -35,6 +35,11 @@ def test_diagnostic_kinds_must_be_other_episode_kinds(capsys):
             evaluate.EvalConfig(diagnostic_kinds=f"stall,{bad}")
     assert evaluate.main(["--diagnostic-kinds", "expert"]) == 2
     assert "diagnostic_kinds must be" in capsys.readouterr().err
+    for flags, message in ((["--episodes", "0"], "--episodes must be >= 1; got 0"),
+                           (["--stride", "-2"], "--stride must be >= 1; got -2"),
+                           (["--steps", "20"], "--steps 20 at --frame-every 2 gives 11 frames, fewer than --window 30")):
+        assert evaluate.main(flags) == 2  # refused before any rollout (the first once died in np.stack)
+        assert message in capsys.readouterr().err
 
 
 def test_episode_scores_name_the_kind_that_out_earns_the_expert():

@@ -274,13 +274,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     from robocot_jax.utils.jax_setup import enable_compilation_cache
 
     enable_compilation_cache()
-    cfg = PretrainConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(PretrainConfig)})
-    overrides = json.loads(args.encoder_config)
     fields = {f.name for f in dataclasses.fields(small.SmallEncoderConfig)}
-    if not isinstance(overrides, dict) or set(overrides) - fields:
-        raise ValueError(f"--encoder-config must be a JSON object with keys from {sorted(fields)}; got {args.encoder_config!r}")
-    info = pretrain(args.corpus, args.out, cfg, work_dir=args.work_dir,
-                    encoder_config=small.SmallEncoderConfig(**overrides))
+    try:  # bad flags, a missing corpus, a work dir that cannot resume: one line naming it, exit 2
+        cfg = PretrainConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(PretrainConfig)})
+        overrides = json.loads(args.encoder_config)
+        if not isinstance(overrides, dict) or set(overrides) - fields:
+            raise ValueError(f"--encoder-config must be a JSON object with keys from {sorted(fields)}; "
+                             f"got {args.encoder_config!r}")
+        info = pretrain(args.corpus, args.out, cfg, work_dir=args.work_dir,
+                        encoder_config=small.SmallEncoderConfig(**overrides))
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print(json.dumps({k: info[k] for k in ("split", "steps_done", "final_loss_mean_last_100", "metrics")}))
     return 0
 

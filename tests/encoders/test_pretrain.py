@@ -72,6 +72,20 @@ def test_pretrain_config_rejects_bad_values():
         "drawer-open-v3", "reach-v3")
 
 
+def test_pretrain_cli_names_bad_input_in_one_line(tmp_path, capsys):
+    from robocot_jax.encoders.pretrain import main
+
+    base = ["--corpus", str(tmp_path / "none"), "--out", str(tmp_path / "enc")]
+    for flags, message in (([], f"no index.jsonl in corpus folder {tmp_path / 'none'}"),
+                           (["--steps", "0"], "PretrainConfig.steps must be >= 1; got 0"),
+                           (["--encoder-config", '{"depth": 3}'], "--encoder-config must be a JSON object with keys"),
+                           (["--encoder-config", "{oops"], "Expecting property name")):
+        assert main(base + flags) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and message in err and "Traceback" not in err
+    assert not (tmp_path / "enc").exists()
+
+
 def test_dev_tasks_are_left_out_of_training_and_named_on_the_card(tmp_path_factory, tmp_path):
     folder = tiny_corpus(tmp_path_factory.getbasetemp())
     cfg = PretrainConfig(split="all", dev_tasks="reach-v3", steps=2, batch=8, warmup=1, val_fraction=0.0)

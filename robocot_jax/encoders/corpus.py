@@ -269,8 +269,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--tasks", default="heldout", help="heldout | all | paper10 | name,name,...")
     parser.add_argument("--out", required=True)
     defaults = CorpusConfig()
+    lists = ("kinds", "cameras")
     for field in dataclasses.fields(CorpusConfig):
-        if field.name not in ("kinds", "cameras"):
+        if field.name not in lists:
             parser.add_argument("--" + field.name.replace("_", "-"), type=type(getattr(defaults, field.name)),
                                 default=getattr(defaults, field.name))
     parser.add_argument("--kinds", default=",".join(EPISODE_KINDS), help=f"comma list from {EPISODE_KINDS}")
@@ -283,12 +284,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     from robocot_jax.utils.jax_setup import setup_rendering
 
     setup_rendering()
-    lists = ("kinds", "cameras")
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(CorpusConfig) if f.name not in lists}
-    cfg = CorpusConfig(**values, kinds=tuple(k for k in args.kinds.split(",") if k),
-                       cameras=tuple(c for c in args.cameras.split(",") if c))
-    index = build_corpus(resolve_tasks(args.tasks), args.out, cfg, workers=max(1, args.workers),
-                         render_workers=max(0, args.render_workers))
+    try:  # bad flags are named in one line before anything is written
+        cfg = CorpusConfig(**values, kinds=tuple(k for k in args.kinds.split(",") if k),
+                           cameras=tuple(c for c in args.cameras.split(",") if c))
+        tasks = resolve_tasks(args.tasks)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    index = build_corpus(tasks, args.out, cfg, workers=max(1, args.workers), render_workers=max(0, args.render_workers))
     rows = load_index(index.parent)
     counts = {}
     for row in rows:

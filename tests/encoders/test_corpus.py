@@ -82,6 +82,18 @@ def test_task_specs():
         corpus.resolve_tasks("reach-v3,bogus-v3")
 
 
+def test_corpus_cli_names_bad_flags_before_writing(tmp_path, capsys):
+    out = tmp_path / "corpus"
+    for flags, message in ((["--tasks", "bogus-v3"], "got unknown ['bogus-v3']"),
+                           (["--episodes", "0"], "CorpusConfig.episodes must be >= 1; got 0"),
+                           (["--kinds", "expert,foo"], "episode kinds must be from"),
+                           (["--cameras", "top"], "cameras must be a non-empty list")):
+        assert corpus.main(["--tasks", "reach-v3", *flags, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and message in err
+    assert not out.exists()
+
+
 def test_episode_seeds_of_the_first_six_kinds_never_move():
     # corpora and reports built before `stall` existed keep their episodes: kind k, repetition r -> index 6r + k
     first = ("expert", "noisy", "random", "nogrip", "away", "hover")

@@ -135,6 +135,13 @@ def run(args: argparse.Namespace) -> int:
     batches = args.batch or DEFAULT_BATCHES[args.encoder]["gpu" if on_gpu else "cpu"]
     if min(batches) < 1 or args.iters < 1:
         raise SystemExit(f"--batch values and --iters must be >= 1; got {batches}, {args.iters}")
+    counts = {"--size": args.size, "--num-frames": args.num_frames, "--positives": args.positives,
+              "--matmul": args.matmul}
+    bad = {k: v for k, v in counts.items() if v is not None and v < 1}
+    zeros = {"--negatives": args.negatives, "--episode-steps": args.episode_steps, "--encode-chunk": args.encode_chunk}
+    bad.update({k: v for k, v in zeros.items() if v < 0})
+    if bad:
+        raise SystemExit(f"{', '.join(counts)} must be >= 1 and {', '.join(zeros)} >= 0; got {bad}")
     try:
         encoder, params = build_encoder(args.encoder, args.dtype, args.num_frames)
     except (ValueError, ModuleNotFoundError, ImportError) as err:

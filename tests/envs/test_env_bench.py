@@ -9,9 +9,10 @@ import pytest
 from robocot_jax.bench import main
 
 
-def test_env_bench_rejects_unknown_backend():
-    with pytest.raises(ValueError, match=r"'nope' is not supported; choose one of \('jax', 'warp', 'native'\)"):
-        main(["env", "--backend", "nope", "--batch", "1"])
+def test_env_bench_rejects_unknown_backend(capsys):
+    assert main(["env", "--backend", "nope", "--batch", "1"]) == 2  # one line, not a traceback
+    assert "error: " in (err := capsys.readouterr().err)
+    assert "'nope' is not supported; choose one of ('jax', 'warp', 'native')" in err
 
 
 def test_env_bench_rejects_bad_batch():

@@ -26,8 +26,10 @@ def write_card(folder: str | Path) -> Path:
              "## Training",
              f"- {info['steps_done']} steps, batch {c['batch']} ({c.get('group', 1)} windows per task, "
              f"{c.get('failure_negatives', 0)} failure captions per task as extra negatives), lr {c['lr']} (warmup {c['warmup']}, cosine), "
-             "symmetric multi-positive InfoNCE" + (f"; saved weights: moving average, decay {c['ema']}"
-                                                   if c.get("ema") else "")
+             "symmetric multi-positive InfoNCE"
+             + (f" with {c['reverse_negatives']} time-reversed directional clips per batch as negatives of their own "
+                "captions" if c.get("reverse_negatives") else "")
+             + (f"; saved weights: moving average, decay {c['ema']}" if c.get("ema") else "")
              + f"; last-100-step loss {info['final_loss_mean_last_100']:.3f}; "
              f"device {info['device']}, {info['seconds_this_run']} s (last run).",
              f"- Encoder config: {info['encoder_config']}; vocabulary {info['vocab_size']} words.", "",
@@ -50,6 +52,7 @@ def write_card(folder: str | Path) -> Path:
               f"--steps {c['steps']} --batch {c['batch']} --group {c.get('group', 1)} "
               f"--failure-negatives {c.get('failure_negatives', 0)} --seed {c['seed']} --lr {c['lr']} "
               f"--warmup {c['warmup']} " + (f"--ema {c['ema']} " if c.get("ema") else "")
+              + (f"--reverse-negatives {c['reverse_negatives']} " if c.get("reverse_negatives") else "")
               + (f"--dev-tasks {c['dev_tasks']} " if c.get("dev_tasks") else "")
               + f"--encoder-config '{json.dumps(info['encoder_config'])}'",
               f"    python -m robocot_jax.encoders.evaluate --encoder {folder} --tasks paper10{evaluated} --write-card",

@@ -29,6 +29,10 @@ from robocot_jax.encoders.word_tokenizer import split_words
 from robocot_jax.rewards.windows import resample_indices
 
 UNKNOWN_WORD = "unseenobject"  # never in a vocabulary: tokenises to UNK
+# Caption kinds (corpus_captions) that describe a motion with a direction: their clips played backwards show the
+# opposite motion (approach <-> away, progress <-> regress, descend <-> lift), unlike hover, idle, stall, a grasp
+# or the success state.
+DIRECTIONAL_KINDS = ("approach", "descend", "progress", "regress", "away")
 
 
 def split_validation(rows: Sequence[dict], fraction: float) -> tuple[list[dict], list[dict]]:
@@ -141,7 +145,11 @@ class CorpusBatches:
                failure_negatives: int = 0) -> tuple[np.ndarray, list[str], np.ndarray]:
         """(clips, captions, caption ids) for the rows `picks(rng, batch, group)`; with `failure_negatives` = N, the
         captions and ids go on past the `batch` clips' with N failure texts per group (`failure_texts`)."""
-        picks = self.picks(rng, batch, group)
+        return self.batch_of(self.picks(rng, batch, group), rng, group, failure_negatives)
+
+    def batch_of(self, picks: np.ndarray, rng: np.random.Generator, group: int = 1,
+                 failure_negatives: int = 0) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """`sample`'s batch for given `picks` (the same draws from `rng` after them)."""
         captions, ids = [self.caption(int(i), rng) for i in picks], list(self.caption_ids[picks])
         if failure_negatives:
             for first in picks[::group]:
@@ -149,3 +157,13 @@ class CorpusBatches:
                 captions += texts
                 ids += text_ids
         return self.clips(picks, rng), captions, np.asarray(ids, np.int32)
+
+    def reversals(self, picks: np.ndarray, clips: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Time-reversed copies of the first `count` clips of the batch whose caption states a direction
+        (`DIRECTIONAL_KINDS`), and their caption ids (-1 where the batch has fewer such clips: matched by no
+        text).  Reversed, an approach looks like moving away and pulling open like pushing closed, so each is a
+        negative for its own caption only (`contrastive.clip_loss`).  Draws nothing from any rng."""
+        where = [j for j, i in enumerate(picks) if self.rows[int(i)]["caption_kind"] in DIRECTIONAL_KINDS][:count]
+        positions = np.asarray(where + [0] * (count - len(where)), np.int64)
+        ids = np.where(np.arange(count) < len(where), self.caption_ids[picks[positions]], -1).astype(np.int32)
+        return clips[positions, ::-1], ids

@@ -32,6 +32,7 @@ import optax
 
 from robocot_jax.encoders import small
 from robocot_jax.encoders.card import TRAIN_INFO, write_card
+from robocot_jax.encoders.contrastive import clip_loss
 from robocot_jax.encoders.corpus import load_index, paper_tasks, split_rows
 from robocot_jax.encoders.corpus_batches import CorpusBatches, split_validation, training_texts
 from robocot_jax.encoders.corpus_captions import caption_tasks, failure_kinds
@@ -61,11 +62,15 @@ class PretrainConfig:
     time_limit: float = 0.0  # seconds of training in this run (0: none); stops early, checkpoints, saves; rerun resumes
     dev_tasks: str = ""  # comma list of training tasks also left out (a development set scored zero-shot by evaluate)
     ema: float = 0.0  # decay of an exponential moving average of the weights, saved as the model (0: off)
+    reverse_negatives: int = 0  # time-reversed directional clips per batch, each a negative for its own caption
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PretrainConfig.{name} must be >= 1; got {getattr(self, name)}")
+        if not 0 <= self.reverse_negatives <= self.batch:
+            raise ValueError(f"PretrainConfig.reverse_negatives must be in [0, batch={self.batch}]; "
+                             f"got {self.reverse_negatives}")
         if not 0.0 <= self.ema < 1.0:
             raise ValueError(f"PretrainConfig.ema must be in [0, 1) (0 = off); got {self.ema}")
         if self.time_limit < 0:
@@ -88,36 +93,26 @@ class PretrainConfig:
         return tuple(t.strip() for t in self.dev_tasks.split(",") if t.strip())
 
 
-def clip_loss(video: jnp.ndarray, text: jnp.ndarray, ids: jnp.ndarray, logit_scale: jnp.ndarray) -> jnp.ndarray:
-    """Symmetric InfoNCE of `[B, D]` clip and `[B + E, D]` text embeddings; `ids` (`[B + E]`) are the texts' caption
-    ids, the first B also the clips'.  Pairs with equal ids are all positives.  The E extra texts (failure
-    captions) are further candidates in each clip's softmax; a text is a t2v row only if some clip matches it."""
-    scale = jnp.exp(jnp.clip(logit_scale, 0.0, jnp.log(100.0)))
-    logits = scale * l2_normalize(video) @ l2_normalize(text).T
-    same = (ids[: video.shape[0], None] == ids[None, :]).astype(jnp.float32)
-    v2t = optax.softmax_cross_entropy(logits, same / same.sum(axis=1, keepdims=True))
-    matched = same.sum(axis=0)
-    t2v = optax.softmax_cross_entropy(logits.T, same.T / jnp.maximum(matched, 1.0)[:, None])
-    t2v = jnp.sum(jnp.where(matched > 0, t2v, 0.0)) / jnp.sum(matched > 0)
-    return 0.5 * (v2t.mean() + t2v)
-
-
 def make_optimizer(cfg: PretrainConfig) -> optax.GradientTransformation:
     schedule = optax.warmup_cosine_decay_schedule(0.0, cfg.lr, min(cfg.warmup, cfg.steps // 2), cfg.steps, cfg.lr * 0.05)
     return optax.chain(optax.clip_by_global_norm(1.0), optax.adamw(schedule, weight_decay=cfg.weight_decay))
 
 
 def make_train_step(encoder, optimizer, ema: float = 0.0):
-    """(params, opt_state, ema_params, step, clips, tokens, ids) -> (params, opt_state, ema_params, loss).  With
-    `ema` > 0 the average's decay is min(ema, (1 + step) / (10 + step)) (so the initial weights fade fast);
-    with 0 `ema_params` passes through untouched."""
-    def loss_fn(params, clips, tokens, ids):
-        return clip_loss(encoder.encode_video(params, clips), encoder.encode_text(params, tokens), ids,
-                         params["logit_scale"])
+    """(params, opt_state, ema_params, step, clips, tokens, ids[, reversed_clips, reversed_ids]) -> (params,
+    opt_state, ema_params, loss).  With `ema` > 0 the average's decay is min(ema, (1 + step) / (10 + step)) (so
+    the initial weights fade fast); with 0 `ema_params` passes through untouched.  Reversed clips (`clip_loss`)
+    are encoded in the same call as the batch's clips."""
+    def loss_fn(params, clips, tokens, ids, reversed_clips, reversed_ids):
+        count = clips.shape[0]
+        video = encoder.encode_video(params, clips if reversed_clips is None
+                                     else jnp.concatenate([clips, reversed_clips]))
+        return clip_loss(video[:count], encoder.encode_text(params, tokens), ids, params["logit_scale"],
+                         None if reversed_clips is None else video[count:], reversed_ids)
 
     @jax.jit
-    def step(params, opt_state, ema_params, step_index, clips, tokens, ids):
-        loss, grads = jax.value_and_grad(loss_fn)(params, clips, tokens, ids)
+    def step(params, opt_state, ema_params, step_index, clips, tokens, ids, reversed_clips=None, reversed_ids=None):
+        loss, grads = jax.value_and_grad(loss_fn)(params, clips, tokens, ids, reversed_clips, reversed_ids)
         updates, opt_state = optimizer.update(grads, opt_state, params)
         params = optax.apply_updates(params, updates)
         if ema:
@@ -194,10 +189,12 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     bar = _bar(range(start, cfg.steps), cfg.steps, start, progress)
     for step in bar:
         rng = np.random.default_rng([cfg.seed, step])  # per-step stream: a resumed run draws the same batches
-        clips, captions, ids = batches.sample(rng, cfg.batch, cfg.group, cfg.failure_negatives)
+        picks = batches.picks(rng, cfg.batch, cfg.group)
+        clips, captions, ids = batches.batch_of(picks, rng, cfg.group, cfg.failure_negatives)
+        backwards = batches.reversals(picks, clips, cfg.reverse_negatives) if cfg.reverse_negatives else (None, None)
         params, opt_state, ema_params, loss = step_fn(params, opt_state, ema_params, jnp.asarray(step, jnp.float32),
                                                       jnp.asarray(clips), jnp.asarray(encoder.tokenize(captions)),
-                                                      jnp.asarray(ids))
+                                                      jnp.asarray(ids), *backwards)
         losses.append(float(loss))
         if hasattr(bar, "set_postfix") and step % 20 == 0:
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")

@@ -1,4 +1,5 @@
-"""Pretraining: the contrastive loss, split enforcement, shipped-folder round trip, resume."""
+"""Pretraining: the contrastive loss (extra negative texts and time-reversed clips), split enforcement,
+shipped-folder round trip, resume."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from corpus_testkit import TINY_ENCODER, tiny_corpus
 from robocot_jax.encoders import load_encoder
 from robocot_jax.encoders.corpus_batches import UNKNOWN_WORD, CorpusBatches, split_validation
 from robocot_jax.encoders.corpus import load_index, paper_tasks, split_rows
-from robocot_jax.encoders.pretrain import PretrainConfig, clip_loss, pretrain
+from robocot_jax.encoders.contrastive import clip_loss
+from robocot_jax.encoders.pretrain import PretrainConfig, pretrain
 
 
 def reference_loss(v, t, ids, scale):
@@ -55,9 +57,76 @@ def test_clip_loss_with_extra_failure_texts():
     assert worse > float(clip_loss(jnp.asarray(v), jnp.asarray(t[:4]), jnp.asarray(ids[:4]), jnp.asarray(3.0)))
 
 
+def test_clip_loss_adds_each_reversed_clip_to_its_own_captions_text_to_clip_softmax():
+    rng = np.random.default_rng(2)
+    v, t, back = rng.normal(size=(4, 5)), rng.normal(size=(5, 5)), rng.normal(size=(3, 5))
+    ids, back_ids = np.array([0, 1, 1, 2, 7]), np.array([1, 2, -1])  # the -1 is padding: matched by no text
+    args = [jnp.asarray(v), jnp.asarray(t), jnp.asarray(ids), jnp.asarray(1.5)]
+    got = float(clip_loss(*args, jnp.asarray(back), jnp.asarray(back_ids)))
+    # written out: the text-to-clip term of text j, over the 4 clips and the reversed clips with j's id
+    vn, tn, bn = (x / np.linalg.norm(x, axis=1, keepdims=True) for x in (v, t, back))
+    scale, same = np.exp(1.5), (ids[:4, None] == ids[None, :]).astype(float)
+    v2t = [-(same[i] / same[i].sum() * (scale * tn @ vn[i] - np.log(np.exp(scale * tn @ vn[i]).sum()))).sum()
+           for i in range(4)]
+    t2v = []
+    for j in range(5):
+        if same[:, j].sum() == 0:
+            continue
+        cand = np.concatenate([scale * vn @ tn[j], scale * bn[back_ids == ids[j]] @ tn[j]])
+        logp = cand - np.log(np.exp(cand).sum())
+        t2v.append(-(same[:, j] / same[:, j].sum() * logp[:4]).sum())
+    np.testing.assert_allclose(got, 0.5 * (np.mean(v2t) + np.mean(t2v)), rtol=1e-5)
+    plain = float(clip_loss(*args))
+    assert got > plain  # negatives only add to the softmax
+    unmatched = float(clip_loss(*args, jnp.asarray(back), jnp.asarray(np.array([-1, 5, 9]))))
+    np.testing.assert_allclose(unmatched, plain, rtol=1e-6)  # a reversed clip of no caption in the batch: no term
+
+
+def test_reversals_reverse_only_directional_clips_and_draw_nothing(tmp_path_factory):
+    from robocot_jax.encoders.corpus_batches import DIRECTIONAL_KINDS
+    from robocot_jax.encoders.corpus_captions import KINDS
+
+    assert set(DIRECTIONAL_KINDS) < set(KINDS)
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    batches = CorpusBatches(folder, load_index(folder), num_frames=4, shift=2)
+    rng, again = np.random.default_rng(5), np.random.default_rng(5)
+    picks = batches.picks(rng, 16)
+    clips, captions, ids = batches.batch_of(picks, rng)
+    same = batches.sample(again, 16)
+    np.testing.assert_array_equal(same[0], clips)  # sample = picks + batch_of: the same draws, the same batch
+    np.testing.assert_array_equal(same[2], ids)
+    assert same[1] == captions
+    directional = [j for j, i in enumerate(picks) if batches.rows[i]["caption_kind"] in DIRECTIONAL_KINDS]
+    assert 0 < len(directional) < 16  # the tiny corpus has both, so the check below is not vacuous
+    state = rng.bit_generator.state
+    back, back_ids = batches.reversals(picks, clips, 16)
+    assert rng.bit_generator.state == state and back.shape == (16, *clips.shape[1:])
+    k = len(directional)
+    np.testing.assert_array_equal(back[:k], clips[directional][:, ::-1])
+    np.testing.assert_array_equal(back_ids[:k], ids[directional])
+    assert (back_ids[k:] == -1).all()
+
+
+def test_pretrain_with_reversed_clips_trains_on_the_same_batches_and_says_so(tmp_path_factory, tmp_path):
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    cfg = PretrainConfig(steps=1, batch=8, warmup=1, val_fraction=0.0)  # one step: the same params see one batch
+    kw = dict(encoder_config=TINY_ENCODER, progress=False)
+    plain = pretrain(folder, tmp_path / "plain", cfg, work_dir=tmp_path / "w1", **kw)
+    rev = pretrain(folder, tmp_path / "rev", PretrainConfig(**{**cfg.__dict__, "reverse_negatives": 4}),
+                   work_dir=tmp_path / "w2", **kw)
+    assert plain["train_data_sha256"] == rev["train_data_sha256"]
+    loss, plain_loss = rev["final_loss_mean_last_100"], plain["final_loss_mean_last_100"]
+    assert np.isfinite(loss) and loss > plain_loss + 1e-4  # the same batch with more negatives
+    card = (tmp_path / "rev" / "card.md").read_text()
+    assert "4 time-reversed directional clips per batch" in card and "--reverse-negatives 4 " in card
+    assert "time-reversed" not in (tmp_path / "plain" / "card.md").read_text()
+
+
 def test_pretrain_config_rejects_bad_values():
     with pytest.raises(ValueError, match="batch must be >= 2"):
         PretrainConfig(batch=1)
+    with pytest.raises(ValueError, match=r"reverse_negatives must be in \[0, batch=64\]; got 65"):
+        PretrainConfig(batch=64, reverse_negatives=65)
     with pytest.raises(ValueError, match="time_limit must be >= 0"):
         PretrainConfig(time_limit=-1.0)
     with pytest.raises(ValueError, match="group must be >= 1 and divide batch=64"):

@@ -12,8 +12,7 @@ set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_r}; mkdir -p "$OUT"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false
-log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores; $(python3 -c \
-  'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__)' 2>&1 | tail -1)"
+log_machine
 for task in drawer-close-v3 button-press-topdown-v3; do
   learn_check_start "$task" "linear(1.0,0.1,100000)" "${LEARN_LIMIT:-420}" 0.2
 done

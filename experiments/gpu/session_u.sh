@@ -9,8 +9,7 @@ set -uo pipefail
 source experiments/gpu/setup.sh
 OUT=${OUT:-/tmp/session_u}; mkdir -p "$OUT"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false
-log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores; $(python3 -c \
-  'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__)' 2>&1 | tail -1)"
+log_machine
 part sweep "${SWEEP_LIMIT:-300}" python3 -m robocot_jax.bench sweep --seeds 1 8 32 128 --iters 2 --json
 left=$(( ${CALL_S:-540} - SECONDS )); [ "$left" -lt 30 ] && left=30
 part train_pixels "$left" python3 -m robocot_jax.bench train --obs pixels --seeds 1,8,32 --iters 2 --json

@@ -38,6 +38,10 @@ fi
 
 # Helpers for the session scripts (they read $OUT when called, so set OUT after sourcing this file).
 log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }
+log_machine() {  # the card, driver, core count and the jax/mujoco versions this call runs, first line of a log
+  log "$(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader), $(nproc) cores; $(python3 -c \
+    'import jax, mujoco; print("jax", jax.__version__, "mujoco", mujoco.__version__)' 2>&1 | tail -1)"
+}
 part() {  # part NAME LIMIT CMD...: CMD's stdout -> $OUT/NAME.jsonl, the tail (PART_TAIL lines) of its stderr -> log
   local name=$1 limit=$2; shift 2
   log "start $name (limit ${limit}s): $*"

@@ -85,7 +85,8 @@ def markdown(reports: dict[str, dict]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.train_reward_check", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.train_reward_check",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("run_dirs", nargs="+", help="folders written by `python -m robocot_jax.train --out`, each "
                         "optionally RUN_DIR=LABEL")
     parser.add_argument("--bin-frames", type=int, default=10000, help="frames per bin of the per-bin rows")

@@ -152,15 +152,21 @@ def read_table(path: str | Path) -> list[dict]:
     return rows
 
 
-def run_dir_spec(run_dir: str | Path, sweep: str, variant: str = "run"):
-    """A `RunSpec` for a folder written by `robocot_jax.train` directly, read from its `config.json`."""
-    from experiments.spec import RunSpec
+def run_config(run_dir: str | Path):
+    """The `TrainConfig` a folder written by `robocot_jax.train` ran with (its `config.json`, validated)."""
     from robocot_jax.config import load_json
 
     path = Path(run_dir) / "config.json"
     if not path.is_file():
         raise ValueError(f"{str(run_dir)!r} is not a train run folder: it has no config.json")
-    cfg = load_json(path)
+    return load_json(path)
+
+
+def run_dir_spec(run_dir: str | Path, sweep: str, variant: str = "run"):
+    """A `RunSpec` for a folder written by `robocot_jax.train` directly, read from its `config.json`."""
+    from experiments.spec import RunSpec
+
+    cfg = run_config(run_dir)
     return RunSpec(sweep=sweep, task=cfg.task, method=cfg.method, variant=variant, overrides={}, seeds=cfg.seeds,
                    run_dir=Path(run_dir), config=cfg)
 

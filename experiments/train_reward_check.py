@@ -22,21 +22,19 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.results import split_variant
+from experiments.results import run_config, split_variant
 from robocot_jax.encoders.reward_scores import auroc
 
 
 def train_episodes(run_dir: Path) -> dict[str, np.ndarray]:
     """Per-episode columns of a one-seed, one-env run's train.csv (frame, env return, reward, success 0/1)."""
-    config_path, train_path = run_dir / "config.json", run_dir / "train.csv"
-    for path in (config_path, train_path):
-        if not path.is_file():
-            raise ValueError(f"{str(run_dir)!r} is not a train run folder: it has no {path.name}")
-    cfg = json.loads(config_path.read_text())
-    episodes_per_row = len(cfg["seeds"]) * cfg["envs_per_seed"]
+    cfg, train_path = run_config(run_dir), run_dir / "train.csv"
+    if not train_path.is_file():
+        raise ValueError(f"{str(run_dir)!r} is not a train run folder: it has no train.csv")
+    episodes_per_row = len(cfg.seeds) * cfg.envs_per_seed
     if episodes_per_row != 1:
         raise ValueError(f"{str(run_dir)!r}: each train.csv row averages {episodes_per_row} episodes "
-                         f"(seeds {cfg['seeds']}, envs_per_seed {cfg['envs_per_seed']}); this check needs one "
+                         f"(seeds {list(cfg.seeds)}, envs_per_seed {cfg.envs_per_seed}); this check needs one "
                          f"seed and --envs_per_seed 1")
     rows = list(csv.DictReader(train_path.open()))
     if not rows:

@@ -56,10 +56,13 @@ def summarize(episodes: dict[str, np.ndarray], bin_frames: int) -> dict:
     else:
         out.update(mean_reward_success=None, mean_reward_other=None, ratio=None, auroc=None)
     index = (episodes["frame"].astype(int) - 1) // bin_frames
-    out["bins"] = [{"frames": f"{b * bin_frames}-{(b + 1) * bin_frames}", "episodes": int((index == b).sum()),
-                    "successes": int(success[index == b].sum()),
-                    "mean_env_return": float(episodes["env_return"][index == b].mean()),
-                    "mean_reward": float(reward[index == b].mean())} for b in np.unique(index)]
+    out["bins"] = []
+    for b in np.unique(index):
+        in_bin = index == b
+        out["bins"].append({"frames": f"{b * bin_frames}-{(b + 1) * bin_frames}", "episodes": int(in_bin.sum()),
+                            "successes": int(success[in_bin].sum()),
+                            "mean_env_return": float(episodes["env_return"][in_bin].mean()),
+                            "mean_reward": float(reward[in_bin].mean())})
     return out
 
 

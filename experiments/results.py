@@ -12,7 +12,9 @@ an empty frame and its status, so missing runs stay visible.
 Runs made by `robocot_jax.train` itself (not by a sweep: one seed per program, resumed by hand) go into the same
 table from their `config.json`: `python -m experiments.results RUN_DIR [RUN_DIR ...] --sweep NAME --out CSV`
 (wall time is left empty: only the sweep records it).  `RUN_DIR=VARIANT` gives one folder its own variant, so
-two runs of the same seed made differently (e.g. before and after a fix) can share a table as two labels.
+two runs of the same seed made differently (e.g. before and after a fix) can share a table as two labels.  A
+folder's evals come from `eval.jsonl`, or from `eval.csv` where a copy kept only that (the run folders committed
+under `experiments/results/`), so their tables rebuild from the repository alone.
 """
 
 from __future__ import annotations
@@ -37,8 +39,36 @@ def _jsonl(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def _number(text: str):
+    value = float(text)
+    return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
+
+
+def _csv_rows(path: Path) -> list[dict]:
+    """Rows of a `MetricsLog` CSV, numbers parsed (empty cells dropped, other text kept as text)."""
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    parsed = []
+    for row in rows:
+        out = {}
+        for key, text in row.items():
+            if text in ("", None):
+                continue
+            try:
+                out[key] = _number(text)
+            except ValueError:
+                out[key] = text
+        parsed.append(out)
+    return parsed
+
+
 def eval_rows(run_dir: Path) -> list[dict]:
-    return _jsonl(Path(run_dir) / "eval.jsonl")
+    """A run's eval rows: `eval.jsonl`, or `eval.csv` where only that was kept (the run copies committed under
+    `experiments/results/`), so tables can be rebuilt from those copies."""
+    run_dir = Path(run_dir)
+    if (run_dir / "eval.jsonl").is_file():
+        return _jsonl(run_dir / "eval.jsonl")
+    return _csv_rows(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
 
 
 def has_checkpoint(run_dir: Path) -> bool:

@@ -1,22 +1,26 @@
 """Loose train run folders (not made by a sweep) -> the sweep's results table -> the report."""
 
 import dataclasses
-import json
 
 import pytest
 
 from experiments import report, results
 from robocot_jax.config import TrainConfig, save_json
+from robocot_jax.utils.logging import MetricsLog
 
 
-def _run_dir(root, name, method, seed, successes):
+def _run_dir(root, name, method, seed, successes, csv_only=False):
+    """A train run folder; `csv_only` keeps eval.csv alone, as the copies committed under experiments/results/."""
     run = root / name
     run.mkdir()
     cfg = dataclasses.replace(TrainConfig(), task="button-press-topdown-v3", method=method, seeds=(seed,),
                               frames=40, out=str(run))
     save_json(cfg, run / "config.json")
-    rows = [{"frame": 20 * i, "seed": seed, "success_rate": s, "return": 1.0} for i, s in enumerate(successes)]
-    (run / "eval.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    log = MetricsLog(run, "eval")
+    for i, s in enumerate(successes):
+        log.write({"frame": 20 * i, "seed": seed, "success_rate": s, "return": 1.0 + i / 3})
+    if csv_only:
+        log.jsonl.unlink()
     return run
 
 
@@ -63,3 +67,18 @@ def test_run_dir_variants_tell_two_runs_of_a_seed_apart(tmp_path):
     with pytest.raises(ValueError, match="empty variant"):
         results.run_dir_specs([f"{before}="], "loose")
     assert results.split_variant(str(before), "run") == (str(before), "run")  # a real folder is never split
+
+
+def test_a_copy_with_eval_csv_only_gives_the_same_table(tmp_path):
+    full = _run_dir(tmp_path, "full", "oracle", 0, [0.0, 0.35, 1.0])
+    copy = _run_dir(tmp_path, "copy", "oracle", 0, [0.0, 0.35, 1.0], csv_only=True)
+    assert not (copy / "eval.jsonl").exists()
+    assert results.eval_rows(copy) == results.eval_rows(full)
+    assert [type(r["frame"]) for r in results.eval_rows(copy)] == [int, int, int]
+    tables = []
+    for run in (full, copy):
+        out = tmp_path / f"{run.name}.csv"
+        assert results.main([str(run), "--sweep", "s", "--out", str(out)]) == 0
+        tables.append([{k: v for k, v in r.items() if k != "run_dir"} for r in results.read_table(out)])
+    assert tables[0] == tables[1] and tables[0][-1]["status"] == "finished"
+    assert results.eval_rows(tmp_path / "nothing_here") == []

@@ -19,14 +19,14 @@ export MUJOCO_GL=egl PYOPENGL_PLATFORM=egl PYTHONUNBUFFERED=1 PYTHONPATH="$PWD:$
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true"
 export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
 # warp-lang travels in two parts, one per call, gathered in /tmp/warp_parts while the machine stays warm:
-# wheels_warp/a: rest.tar.xz (the wheel's files but its two shared libraries) and warp_so_xz_00; wheels_warp/b:
-# warp_so_xz_01 and warp_so.sha256 (together the parts are the xz of warp/bin/warp.so).  Once the checksums of all
+# wheels_warp/a: warp_so_xz_00; wheels_warp/b: rest.tar.xz (the wheel's files but its two shared libraries),
+# warp_so_xz_01 and warp_so.sha256 (together the two parts are the xz of warp/bin/warp.so).  Once the checksums of all
 # parts pass, unpack into /tmp/warp_site.  warp-clang.so (warp's CPU-kernel compiler, 66 MB) is left out: on the
 # GPU machine warp compiles for CUDA only.
 #   make them here: unzip the wheel; xz -9 warp/bin/warp.so (68.6 MB); tar cf - warp warp_lang-*.dist-info (both
 #   .so excluded) | xz > rest.tar.xz (3.6 MB); split warp.so.xz at 24,000,000 bytes (`head -c` / `tail -c +N`)
-#   and sha256sum the parts into warp_so.sha256.  Each call carries < 64 MiB = 67.1 MB with the tree (5.5 MB at
-#   2026-12-20; call 1: wheels 31.6 MB, .gl 0.4, a 27.6 = 65.0 MB; call 2: b, 44.6 MB)
+#   and sha256sum the parts into warp_so.sha256.  Each call carries < 64 MiB = 67.1 MB with the tree (7.5 MB at
+#   2026-12-21; call 1: wheels 31.6 MB, .gl 0.4, a 24.0 = 63.5 MB; call 2: b, 48.1 MB; used so in session 37)
 mkdir -p /tmp/warp_parts
 for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
 if [ -f /tmp/warp_parts/warp_so.sha256 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ] \

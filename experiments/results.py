@@ -39,27 +39,11 @@ def _jsonl(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def _number(text: str):
-    value = float(text)
-    return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
-
-
-def _csv_rows(path: Path) -> list[dict]:
-    """Rows of a `MetricsLog` CSV, numbers parsed (empty cells dropped, other text kept as text)."""
+def _eval_csv_rows(path: Path) -> list[dict]:
+    """Rows of a run's eval.csv (the trainer's eval columns: integer frame and seed, float success_rate, return)."""
     with path.open(newline="") as f:
-        rows = list(csv.DictReader(f))
-    parsed = []
-    for row in rows:
-        out = {}
-        for key, text in row.items():
-            if text in ("", None):
-                continue
-            try:
-                out[key] = _number(text)
-            except ValueError:
-                out[key] = text
-        parsed.append(out)
-    return parsed
+        return [{key: int(float(text)) if key in ("frame", "seed") else float(text) for key, text in row.items()}
+                for row in csv.DictReader(f)]
 
 
 def eval_rows(run_dir: Path) -> list[dict]:
@@ -68,7 +52,7 @@ def eval_rows(run_dir: Path) -> list[dict]:
     run_dir = Path(run_dir)
     if (run_dir / "eval.jsonl").is_file():
         return _jsonl(run_dir / "eval.jsonl")
-    return _csv_rows(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
+    return _eval_csv_rows(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
 
 
 def has_checkpoint(run_dir: Path) -> bool:

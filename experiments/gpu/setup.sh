@@ -18,23 +18,27 @@ python3 -m pip install -q --no-deps --no-index wheels/*.whl 2>&1 | tail -2
 export MUJOCO_GL=egl PYOPENGL_PLATFORM=egl PYTHONUNBUFFERED=1 PYTHONPATH="$PWD:${PYTHONPATH:-}"
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true"
 export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
-# warp-lang travels in two parts, one per call, gathered in /tmp/warp_parts while the machine stays warm:
+# warp-lang travels in two parts, one per call, gathered in /tmp while the machine stays warm:
 # wheels_warp/a: warp_so_xz_00; wheels_warp/b: rest.tar.xz (the wheel's files but its two shared libraries),
 # warp_so_xz_01 and warp_so.sha256 (together the two parts are the xz of warp/bin/warp.so).  Once the checksums of all
-# parts pass, unpack into /tmp/warp_site.  warp-clang.so (warp's CPU-kernel compiler, 66 MB) is left out: on the
+# parts pass, unpack (WARP_DIR below).  warp-clang.so (warp's CPU-kernel compiler, 66 MB) is left out: on the
 # GPU machine warp compiles for CUDA only.
 #   make them here: unzip the wheel; xz -9 warp/bin/warp.so (68.6 MB); tar cf - warp warp_lang-*.dist-info (both
 #   .so excluded) | xz > rest.tar.xz (3.6 MB); split warp.so.xz at 24,000,000 bytes (`head -c` / `tail -c +N`)
 #   and sha256sum the parts into warp_so.sha256.  Each call carries < 64 MiB = 67.1 MB with the tree (7.5 MB at
 #   2026-12-21; call 1: wheels 31.6 MB, .gl 0.4, a 24.0 = 63.5 MB; call 2: b, 48.1 MB; used so in session 37)
-mkdir -p /tmp/warp_parts
-for p in wheels_warp/*/*; do [ -f "$p" ] && cp "$p" /tmp/warp_parts/; done
-if [ -f /tmp/warp_parts/warp_so.sha256 ] && [ ! -f /tmp/warp_site/warp/bin/warp.so ] \
-    && (cd /tmp/warp_parts && sha256sum --quiet -c warp_so.sha256); then
-  mkdir -p /tmp/warp_site && tar xJf /tmp/warp_parts/rest.tar.xz -C /tmp/warp_site \
-    && cat /tmp/warp_parts/warp_so_xz_0* | xz -d > /tmp/warp_site/warp/bin/warp.so
+# WARP_DIR (default wheels_warp) names the carried folder, so that two warp versions' parts (e.g. wheels_warp and
+# wheels_warp112) never mix on one warm machine: each gathers in /tmp/<WARP_DIR>_parts, unpacks to /tmp/<WARP_DIR>_site.
+WARP_DIR=${WARP_DIR:-wheels_warp}
+WARP_PARTS=/tmp/${WARP_DIR}_parts WARP_SITE=/tmp/${WARP_DIR}_site
+mkdir -p "$WARP_PARTS"
+for p in "$WARP_DIR"/*/*; do [ -f "$p" ] && cp "$p" "$WARP_PARTS/"; done
+if [ -f "$WARP_PARTS/warp_so.sha256" ] && [ ! -f "$WARP_SITE/warp/bin/warp.so" ] \
+    && (cd "$WARP_PARTS" && sha256sum --quiet -c warp_so.sha256); then
+  mkdir -p "$WARP_SITE" && tar xJf "$WARP_PARTS/rest.tar.xz" -C "$WARP_SITE" \
+    && cat "$WARP_PARTS"/warp_so_xz_0* | xz -d > "$WARP_SITE/warp/bin/warp.so"
 fi
-[ -f /tmp/warp_site/warp/bin/warp.so ] && export PYTHONPATH="/tmp/warp_site:$PYTHONPATH"
+[ -f "$WARP_SITE/warp/bin/warp.so" ] && export PYTHONPATH="$WARP_SITE:$PYTHONPATH"
 
 # Helpers for the session scripts (they read $OUT when called, so set OUT after sourcing this file).
 log() { echo "[$(date +%T)] $*" | tee -a "$OUT/log.txt"; }

@@ -136,6 +136,32 @@ def test_bad_inputs_raise_clear_errors(drawer):
         make_renderer("renderer", model, "corner2", SIZE, moved_bodies=("no_such_body",))
 
 
+def test_untextured_warp_model_takes_texture_means_and_the_skybox_background(drawer):
+    """Without warp textures (warp-lang < 1.12) textured materials take their texture's mean colour (no warp needed)."""
+    from robocot_jax.envs.render_backends.warp import packed_rgb, render_model, skybox_rgb, texture_mean_rgb
+
+    model, _ = drawer
+    rgb_role = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
+    textured = [i for i in range(model.nmat) if model.mat_texid[i, rgb_role] >= 0]
+    assert textured, "MetaWorld's drawer scene has textured materials (table, floor, wall)"
+    flat, kept = render_model(model, textured=False), render_model(model, textured=True)
+    for i in range(model.nmat):
+        expected = model.mat_rgba[i, :3] * (texture_mean_rgb(model, model.mat_texid[i, rgb_role]) if i in textured else 1)
+        np.testing.assert_allclose(flat.mat_rgba[i, :3], expected, rtol=1e-6)
+    np.testing.assert_array_equal(kept.mat_rgba, model.mat_rgba)
+    assert not np.array_equal(flat.mat_rgba, model.mat_rgba)
+    table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, "table_wood")
+    r, g, b = flat.mat_rgba[table, :3]
+    assert r > g > b, "the wooden table averages to a brown, not the material's white"
+    for m in (flat, kept):  # the copies skip collision and the solver; the model itself is untouched
+        assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    assert not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    sky = skybox_rgb(model)
+    assert sky.shape == (3,) and 0.2 < sky.mean() < 0.8
+    assert packed_rgb([1.0, 0.5, 0.0]) == (255 << 24) | (255 << 16) | (128 << 8)
+    assert skybox_rgb(mujoco.MjModel.from_xml_string("<mujoco/>")) is None
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not HAS_WARP, reason="warp-lang not installed (extra `warp`)")
 def test_warp_frames_show_the_same_scene(drawer, reference_frames):

@@ -60,7 +60,8 @@ class RenderOptions:
     shadows/reflections: MuJoCo's MjvScene flags (MetaWorld renders with both on; turning them off made
     `mujoco.Renderer` ~4x faster on the H200). The warp backend honours `shadows` and has no reflections.
     workers: processes of the multiprocess backend (0: one per CPU core, capped by the batch).
-    textures: warp backend only (needs warp-lang >= 1.12; 1.11 renders untextured).
+    textures: warp backend only (needs warp-lang >= 1.12; 1.11 renders untextured, each textured material in its
+        texture's mean colour).
     shadow_size: side of the shadow map (0: the scene's own, 4096 in MetaWorld) for the MuJoCo-renderer
         backends. With OSMesa at 64x64 the 4096² map is most of a frame's cost: 1024 measured 61 vs 108-112
         ms/frame (224x224: 82 vs 128) at a mean absolute pixel difference of 0.07 (0.05) on 0-255.

@@ -8,9 +8,13 @@ frames already match `mujoco.Renderer`'s; measured: flipping them raises the dif
 - elsewhere (warp's CPU device: tests, development), through `mujoco_warp` directly, because MJX accepts
   `impl="warp"` only on CUDA devices.
 The render model is the visual model with contacts and constraints disabled: `forward` then only computes
-poses, cameras and lights. Warp renders exactly `capacity` worlds per call (its context is sized for them);
-smaller batches are padded, larger ones chunked. Known differences from `mujoco.Renderer`: no skybox, no
-reflections, other lighting; textures need warp-lang >= 1.12 (1.11 renders untextured); sites are not drawn.
+poses, cameras and lights. Warp draws no skybox, so the background is the skybox texture's mean colour; where
+it draws no textures (warp-lang < 1.12, or `textures=False`), each textured material takes its texture's mean
+colour. On MetaWorld's drawer scene at 64 px (warp 1.11's CPU device, 4 states) the two cut the mean absolute
+difference to `mujoco.Renderer` from 77.6 to 26.9 on 0-255 (default encoder's cosine 0.27 -> 0.53). Warp
+renders exactly `capacity` worlds per call (its context is sized for them); smaller batches are padded, larger
+ones chunked. Other known differences from `mujoco.Renderer`: no reflections, other lighting (brighter here),
+sites are not drawn.
 """
 
 from __future__ import annotations
@@ -36,11 +40,41 @@ def unpack_rgb(packed, height: int, width: int):
     return xp.stack(channels, axis=-1).astype(np.uint8).reshape(packed.shape[0], height, width, 3)
 
 
-def render_model(model: mujoco.MjModel) -> mujoco.MjModel:
-    """A copy of the visual model whose forward pass skips collision and the constraint solver."""
+def texture_mean_rgb(model: mujoco.MjModel, texture_id: int) -> np.ndarray:
+    """Mean RGB of a texture's pixels, float [3] on 0-1 (every face of a cube or skybox texture)."""
+    channels = int(model.tex_nchannel[texture_id])
+    size = int(model.tex_width[texture_id]) * int(model.tex_height[texture_id]) * channels
+    start = int(model.tex_adr[texture_id])
+    pixels = np.asarray(model.tex_data[start:start + size]).reshape(-1, channels)
+    return pixels[:, :3].mean(axis=0) / 255.0
+
+
+def skybox_rgb(model: mujoco.MjModel) -> np.ndarray | None:
+    """The mean colour of the model's skybox texture (float [3] on 0-1), or None without one."""
+    skyboxes = np.nonzero(model.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX)[0]
+    return texture_mean_rgb(model, int(skyboxes[0])) if len(skyboxes) else None
+
+
+def render_model(model: mujoco.MjModel, textured: bool = True) -> mujoco.MjModel:
+    """A copy of the visual model whose forward pass skips collision and the constraint solver.
+
+    textured=False (warp draws no textures): each material with an RGB texture has its colour multiplied by
+    the texture's mean colour, the flat colour its texture averages to.
+    """
     model = copy.copy(model)
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    if not textured:
+        rgb_role = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
+        for material, texture in enumerate(model.mat_texid[:, rgb_role]):
+            if texture >= 0:
+                model.mat_rgba[material, :3] *= texture_mean_rgb(model, int(texture))
     return model
+
+
+def packed_rgb(rgb: np.ndarray) -> int:
+    """Float RGB on 0-1 -> warp's packed opaque pixel (alpha << 24 | r << 16 | g << 8 | b)."""
+    r, g, b = (int(round(float(c) * 255.0)) for c in np.clip(rgb, 0.0, 1.0))
+    return (255 << 24) | (r << 16) | (g << 8) | b
 
 
 def _import_warp():
@@ -75,16 +109,22 @@ class WarpRenderer(BackendRenderer):
             raise ValueError(f"warp render path {path!r} is not supported; choose one of {PATHS}")
         self.capacity = capacity
         self._wp = _import_warp()
-        self._mjm = render_model(model)
+        self.textured = bool(options.textures) and hasattr(self._wp, "Texture2D")  # as mujoco_warp decides
+        self._mjm = render_model(model, self.textured)
         self.path = ("mjx" if has_cuda() else "mujoco_warp") if path == "auto" else path
         context_args = dict(
             nworld=capacity, cam_res=(self.width, self.height), render_rgb=[True], render_depth=[False],
-            cam_active=[i == self.camera_id for i in range(model.ncam)], use_textures=options.textures,
+            cam_active=[i == self.camera_id for i in range(model.ncam)], use_textures=self.textured,
             use_shadows=options.shadows, enabled_geom_groups=[0, 1, 2])
         if self.path == "mjx":
             self._init_mjx(context_args)
+            contexts = list(self._rc._contexts.values())  # mjx 3.6's wrapper: one warp context per device
         else:
             self._init_mujoco_warp(context_args)
+            contexts = [self._rc_host]
+        sky = skybox_rgb(model)  # warp draws no skybox: a background of its mean colour instead
+        for context in contexts if sky is not None else ():
+            context.background_color = self._wp.uint32(packed_rgb(sky))  # read by every render call
 
     # -- CUDA: MJX's warp implementation, jit-fusable ------------------------------------------------------
     def _init_mjx(self, context_args: dict) -> None:

@@ -3,7 +3,8 @@
 `CorpusBatches` loads the episodes a set of index rows refers to (uint8, in memory) and draws batches of
 (clip, caption, caption id): the clip is the row's window resampled to the encoder's `num_frames` with the
 reward's own rule (`rewards.windows.resample_indices`, so training sees clips as rewards will), shifted by a
-random pad-and-crop (DrQ-style, the same shift for every frame of a clip); the caption is one of the row's
+random pad-and-crop (DrQ-style, the same shift for every frame of a clip) and optionally a photometric jitter
+(`photometric_jitter`: brightness, contrast, saturation per clip); the caption is one of the row's
 wordings, paraphrased with synonym swaps, and with probability `unk_noun` the family's nouns replaced by an
 out-of-vocabulary word, so the text tower learns to read an unseen object's name as "some object" (what
 a held-out task's prompts look like to it).  Batches may be grouped by task (`sample(group=G)`), making
@@ -55,12 +56,30 @@ def training_texts(rows: Sequence[dict]) -> list[str]:
     return sorted(texts)
 
 
+def photometric_jitter(clips: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarray:
+    """uint8 clips [B, T, H, W, 3] with a random brightness, contrast and saturation gain per clip (the same
+    for every frame of a clip), each factor uniform in [1 - strength, 1 + strength]: the look of a scene changes
+    (another renderer's lighting, missing textures) while what happens in it does not."""
+    if not 0.0 <= strength < 1.0:
+        raise ValueError(f"photometric strength must be in [0, 1); got {strength}")
+    gains = rng.uniform(1.0 - strength, 1.0 + strength, size=(len(clips), 3, 1, 1, 1, 1))
+    brightness, contrast, saturation = gains[:, 0], gains[:, 1], gains[:, 2]
+    x = clips.astype(np.float32) * brightness
+    grey = x.mean(axis=-1, keepdims=True)
+    x = grey + (x - grey) * saturation
+    mean = x.mean(axis=(1, 2, 3, 4), keepdims=True)
+    x = mean + (x - mean) * contrast
+    return np.clip(np.rint(x), 0, 255).astype(np.uint8)
+
+
 class CorpusBatches:
     def __init__(self, corpus: str | Path, rows: Sequence[dict], *, num_frames: int, shift: int = 4,
-                 paraphrase_prob: float = 0.5, unk_noun: float = 0.1):
+                 paraphrase_prob: float = 0.5, unk_noun: float = 0.1, photometric: float = 0.0):
         if not rows:
             raise ValueError("CorpusBatches needs at least one index row")
-        self.rows, self.num_frames, self.shift = list(rows), num_frames, shift
+        if not 0.0 <= photometric < 1.0:
+            raise ValueError(f"photometric strength must be in [0, 1); got {photometric}")
+        self.rows, self.num_frames, self.shift, self.photometric = list(rows), num_frames, shift, photometric
         self.paraphrase_prob, self.unk_noun = paraphrase_prob, unk_noun
         self.groups = synonym_groups()
         root = Path(corpus)
@@ -86,15 +105,19 @@ class CorpusBatches:
         return len(self.rows)
 
     def clips(self, picks: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        """uint8 `[B, num_frames, H, W, 3]` clips of rows `picks` (random shift when `rng` is given)."""
+        """uint8 `[B, num_frames, H, W, 3]` clips of rows `picks` (random shift, then photometric jitter when
+        `photometric` > 0, when `rng` is given; with photometric 0 the random stream is what it was before it)."""
         out = np.stack([self.frames[self.rows[i]["file"]][self.indices[i]] for i in picks])
-        if rng is None or self.shift == 0:
+        if rng is None:
             return out
-        s = self.shift
-        padded = np.pad(out, ((0, 0), (0, 0), (s, s), (s, s), (0, 0)), mode="edge")
-        h, w = out.shape[2:4]
-        for b, (dy, dx) in enumerate(rng.integers(0, 2 * s + 1, size=(len(picks), 2))):
-            out[b] = padded[b, :, dy : dy + h, dx : dx + w]
+        if self.shift:
+            s = self.shift
+            padded = np.pad(out, ((0, 0), (0, 0), (s, s), (s, s), (0, 0)), mode="edge")
+            h, w = out.shape[2:4]
+            for b, (dy, dx) in enumerate(rng.integers(0, 2 * s + 1, size=(len(picks), 2))):
+                out[b] = padded[b, :, dy : dy + h, dx : dx + w]
+        if self.photometric:
+            out = photometric_jitter(out, self.photometric, rng)
         return out
 
     def fingerprint(self) -> str:

@@ -56,6 +56,7 @@ class PretrainConfig:
     paraphrase: float = 0.5  # probability of synonym swaps in a caption
     unk_noun: float = 0.15  # probability of hiding a caption's object nouns (unknown word)
     shift: int = 4  # random pad-and-crop of clips, pixels
+    photometric: float = 0.0  # brightness/contrast/saturation jitter per clip, factors in [1 -+ this] (0: off)
     val_fraction: float = 0.1  # episodes held out for the retrieval metric
     checkpoint_every: int = 500
     failure_negatives: int = 0  # failure-kind captions of each group's task added as extra negative texts (0..#kinds)
@@ -71,6 +72,8 @@ class PretrainConfig:
         if not 0 <= self.reverse_negatives <= self.batch:
             raise ValueError(f"PretrainConfig.reverse_negatives must be in [0, batch={self.batch}]; "
                              f"got {self.reverse_negatives}")
+        if not 0.0 <= self.photometric < 1.0:
+            raise ValueError(f"PretrainConfig.photometric must be in [0, 1) (0 = off); got {self.photometric}")
         if not 0.0 <= self.ema < 1.0:
             raise ValueError(f"PretrainConfig.ema must be in [0, 1) (0 = off); got {self.ema}")
         if self.time_limit < 0:
@@ -169,7 +172,7 @@ def pretrain(corpus: str | Path, out: str | Path, cfg: PretrainConfig, *, work_d
     vocab = build_vocab(training_texts(rows))
     encoder = small.make_encoder(enc_cfg, vocab=vocab)
     batches = CorpusBatches(corpus, train_rows, num_frames=enc_cfg.num_frames, shift=cfg.shift,
-                            paraphrase_prob=cfg.paraphrase, unk_noun=cfg.unk_noun)
+                            paraphrase_prob=cfg.paraphrase, unk_noun=cfg.unk_noun, photometric=cfg.photometric)
     optimizer = make_optimizer(cfg)
     params = encoder.init(jax.random.PRNGKey(cfg.seed))
     state = {"params": params, "opt_state": optimizer.init(params), "step": jnp.asarray(0, jnp.int32)}

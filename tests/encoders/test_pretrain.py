@@ -107,6 +107,33 @@ def test_reversals_reverse_only_directional_clips_and_draw_nothing(tmp_path_fact
     assert (back_ids[k:] == -1).all()
 
 
+def test_photometric_jitter_changes_the_look_per_clip_and_off_leaves_the_stream_alone(tmp_path_factory):
+    from robocot_jax.encoders.corpus_batches import photometric_jitter
+
+    folder = tiny_corpus(tmp_path_factory.getbasetemp())
+    rows = load_index(folder)
+    plain = CorpusBatches(folder, rows, num_frames=4, shift=2)
+    jittered = CorpusBatches(folder, rows, num_frames=4, shift=2, photometric=0.4)
+    picks = np.arange(8) % len(rows)
+    rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
+    a, b = plain.clips(picks, rng_a), jittered.clips(picks, rng_b)
+    assert a.dtype == b.dtype == np.uint8 and a.shape == b.shape
+    assert not np.array_equal(a, b)
+    np.testing.assert_array_equal(photometric_jitter(a, 0.0, np.random.default_rng(0)), a)  # gains of exactly 1
+    # the shift is drawn first, so b is a's clips jittered: their mean brightness moves by more than 2%
+    means_a, means_b = a.mean(axis=(1, 2, 3, 4)), b.mean(axis=(1, 2, 3, 4))
+    assert np.abs(means_b / np.maximum(means_a, 1) - 1.0).max() > 0.02
+    # photometric 0 draws nothing more: the stream after a batch is the one the recipe always had
+    rng_c, rng_d = np.random.default_rng(3), np.random.default_rng(3)
+    plain.clips(picks, rng_c)
+    CorpusBatches(folder, rows, num_frames=4, shift=2, photometric=0.0).clips(picks, rng_d)
+    assert rng_c.bit_generator.state == rng_d.bit_generator.state
+    with pytest.raises(ValueError, match="photometric"):
+        CorpusBatches(folder, rows, num_frames=4, photometric=1.5)
+    with pytest.raises(ValueError, match="photometric"):
+        PretrainConfig(photometric=-0.1)
+
+
 def test_pretrain_with_reversed_clips_trains_on_the_same_batches_and_says_so(tmp_path_factory, tmp_path):
     folder = tiny_corpus(tmp_path_factory.getbasetemp())
     cfg = PretrainConfig(steps=1, batch=8, warmup=1, val_fraction=0.0)  # one step: the same params see one batch

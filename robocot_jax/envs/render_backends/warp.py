@@ -86,6 +86,12 @@ def _import_warp():
     return wp
 
 
+def textures_work(wp) -> bool:
+    """Whether warp can draw textures here: warp-lang >= 1.12 (`Texture2D`) and not mujoco 3.6.0's renderer,
+    which with warp 1.12.1's textures segfaulted on the CPU and hit a CUDA illegal address on an H200 (session 38)."""
+    return hasattr(wp, "Texture2D") and mujoco.__version__ != "3.6.0"
+
+
 def has_cuda() -> bool:
     """Whether JAX sees a CUDA device (then MJX's warp path is used)."""
     import jax
@@ -109,7 +115,7 @@ class WarpRenderer(BackendRenderer):
             raise ValueError(f"warp render path {path!r} is not supported; choose one of {PATHS}")
         self.capacity = capacity
         self._wp = _import_warp()
-        self.textured = bool(options.textures) and hasattr(self._wp, "Texture2D")  # as mujoco_warp decides
+        self.textured = bool(options.textures) and textures_work(self._wp)
         self._mjm = render_model(model, self.textured)
         self.path = ("mjx" if has_cuda() else "mujoco_warp") if path == "auto" else path
         context_args = dict(

@@ -26,7 +26,8 @@ export ROBOCOT_JAX_CACHE=/tmp/robocot_cache
 #   make them here: unzip the wheel; xz -9 warp/bin/warp.so (68.6 MB); tar cf - warp warp_lang-*.dist-info (both
 #   .so excluded) | xz > rest.tar.xz (3.6 MB); split warp.so.xz at 24,000,000 bytes (`head -c` / `tail -c +N`)
 #   and sha256sum the parts into warp_so.sha256.  Each call carries < 64 MiB = 67.1 MB with the tree (7.5 MB at
-#   2026-12-21; call 1: wheels 31.6 MB, .gl 0.4, a 24.0 = 63.5 MB; call 2: b, 48.1 MB; used so in session 37)
+#   2026-12-21; call 1: wheels 31.6 MB, .gl 0.4, a 24.0 = 63.5 MB; call 2: b, 48.1 MB; used so in session 37).
+#   Session 38 carried warp-lang 1.12.1 the same way as wheels_warp112/ (warp.so.xz 69.6 MB; b 49.3 MB).
 # WARP_DIR (default wheels_warp) names the carried folder, so that two warp versions' parts (e.g. wheels_warp and
 # wheels_warp112) never mix on one warm machine: each gathers in /tmp/<WARP_DIR>_parts, unpacks to /tmp/<WARP_DIR>_site.
 WARP_DIR=${WARP_DIR:-wheels_warp}

@@ -160,6 +160,12 @@ def test_untextured_warp_model_takes_texture_means_and_the_skybox_background(dra
     assert sky.shape == (3,) and 0.2 < sky.mean() < 0.8
     assert packed_rgb([1.0, 0.5, 0.0]) == (255 << 24) | (255 << 16) | (128 << 8)
     assert skybox_rgb(mujoco.MjModel.from_xml_string("<mujoco/>")) is None
+    from types import SimpleNamespace
+
+    from robocot_jax.envs.render_backends.warp import textures_work
+
+    assert not textures_work(SimpleNamespace())  # warp < 1.12: no Texture2D
+    assert textures_work(SimpleNamespace(Texture2D=object)) == (mujoco.__version__ != "3.6.0")
 
 
 @pytest.mark.slow

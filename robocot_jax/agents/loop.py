@@ -128,6 +128,10 @@ def train_run(cfg: TrainConfig, out: Path, resume: bool = False) -> dict:
           f"{cfg.frames} frames = {frames_per_iter} per iteration ({cfg.envs_per_seed} env(s)/seed x "
           f"{programs.episode_len} agent steps x action repeat {cfg.action_repeat}) | judge {cfg.judge} | "
           f"replay {programs.replay_spec.num_episodes} + D_E {programs.success_spec.num_episodes} episode slots/seed")
+    if renderer is not None and cfg.render_backend == "warp":
+        print("note: render_backend warp draws untextured frames in other lighting than mujoco.Renderer's; the shipped "
+              "default encoder embeds them unlike MuJoCo's (cosine 0.41-0.43, experiments/results/gpu_session38), so "
+              "these rewards are not the ones its reward-quality report measured")
 
     def save(meta_extra=None):
         ckpt.save(counters["frames"], ts, {"counters": counters, "config": to_dict(cfg), **(meta_extra or {})})

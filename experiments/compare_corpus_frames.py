@@ -29,6 +29,8 @@ def episode_pairs(a: Path, b: Path) -> dict[str, list[tuple[Path, Path]]]:
 
 
 def compare(pairs: list[tuple[Path, Path]], encoder=None, params=None) -> dict:
+    """One row for these episode pairs: episodes, frames, mean absolute difference, per-frame cosines (kept under
+    "cosines" for `overall`, which pools rows without loading or embedding their frames again)."""
     from robocot_jax.envs.render_backends.fidelity import embedding_cosine, mean_abs_diff
 
     frames_a, frames_b = [], []
@@ -41,9 +43,27 @@ def compare(pairs: list[tuple[Path, Path]], encoder=None, params=None) -> dict:
     fa, fb = np.concatenate(frames_a), np.concatenate(frames_b)
     row = {"episodes": len(pairs), "frames": len(fa), "mad": mean_abs_diff(fa, fb)}
     if encoder is not None:
-        cos = embedding_cosine(encoder, params, fa, fb)
-        row.update(cosine_mean=float(cos.mean()), cosine_min=float(cos.min()))
+        row["cosines"] = embedding_cosine(encoder, params, fa, fb)
     return row
+
+
+def overall(rows: list[dict]) -> dict:
+    """The row of all `rows` pooled: frames of one corpus share a shape, so the pooled mean absolute difference
+    is the frame-weighted mean of the rows' ones."""
+    frames = sum(r["frames"] for r in rows)
+    row = {"episodes": sum(r["episodes"] for r in rows), "frames": frames,
+           "mad": sum(r["mad"] * r["frames"] for r in rows) / frames}
+    if "cosines" in rows[0]:
+        row["cosines"] = np.concatenate([r["cosines"] for r in rows])
+    return row
+
+
+def printable(row: dict) -> dict:
+    """`row` with its per-frame cosines summarised as their mean and minimum."""
+    out = {k: v for k, v in row.items() if k != "cosines"}
+    if "cosines" in row:
+        out.update(cosine_mean=float(row["cosines"].mean()), cosine_min=float(row["cosines"].min()))
+    return out
 
 
 def main(argv=None) -> int:
@@ -61,9 +81,11 @@ def main(argv=None) -> int:
         from robocot_jax.encoders import load_encoder
 
         encoder, params = load_encoder(args.encoder, args.checkpoint)
+    rows = []
     for task, task_pairs in pairs.items():
-        print(json.dumps({"task": task, **compare(task_pairs, encoder, params)}), flush=True)
-    print(json.dumps({"task": "all", **compare([p for ps in pairs.values() for p in ps], encoder, params)}))
+        rows.append(compare(task_pairs, encoder, params))
+        print(json.dumps({"task": task, **printable(rows[-1])}), flush=True)
+    print(json.dumps({"task": "all", **printable(overall(rows))}))
     return 0
 
 

@@ -31,6 +31,8 @@ LOG_FILES = ("eval.jsonl", "eval.csv", "train.jsonl", "train.csv")  # what a fre
 COLUMNS = ("sweep", "task", "method", "variant", "seed", "frame", "success_rate", "return", "is_final",
            "frames_done", "frames_target", "status", "wall_s", "frames_per_s", "obs", "encoder",
            "encoder_weights", "judge", "self_imitation", "run_dir")
+NUMERIC = {"seed": int, "frame": int, "success_rate": float, "return": float, "frames_done": int,
+           "frames_target": int, "wall_s": float, "frames_per_s": float}  # the numeric columns' types
 
 
 def _jsonl(path: Path) -> list[dict]:
@@ -40,10 +42,10 @@ def _jsonl(path: Path) -> list[dict]:
 
 
 def _eval_csv_rows(path: Path) -> list[dict]:
-    """Rows of a run's eval.csv (the trainer's eval columns: integer frame and seed, float success_rate, return)."""
+    """Rows of a run's eval.csv (the trainer's eval columns, typed as in NUMERIC: integer frame and seed, float
+    success_rate and return; any other column float)."""
     with path.open(newline="") as f:
-        return [{key: int(float(text)) if key in ("frame", "seed") else float(text) for key, text in row.items()}
-                for row in csv.DictReader(f)]
+        return [{key: NUMERIC.get(key, float)(float(text)) for key, text in row.items()} for row in csv.DictReader(f)]
 
 
 def eval_rows(run_dir: Path) -> list[dict]:
@@ -156,10 +158,8 @@ def read_table(path: str | Path) -> list[dict]:
         if missing:
             raise ValueError(f"{path} is not a sweep results table: missing columns {sorted(missing)}")
         rows = list(reader)
-    numeric = {"seed": int, "frame": int, "success_rate": float, "return": float, "frames_done": int,
-               "frames_target": int, "wall_s": float, "frames_per_s": float}
     for row in rows:
-        for key, kind in numeric.items():
+        for key, kind in NUMERIC.items():
             row[key] = kind(float(row[key])) if row[key] not in ("", None) else None
         row["is_final"] = row["is_final"] == "True"
         row["self_imitation"] = row["self_imitation"] == "True"

@@ -56,12 +56,16 @@ def training_texts(rows: Sequence[dict]) -> list[str]:
     return sorted(texts)
 
 
+def check_photometric(strength: float) -> None:
+    if not 0.0 <= strength < 1.0:
+        raise ValueError(f"photometric strength must be in [0, 1); got {strength}")
+
+
 def photometric_jitter(clips: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarray:
     """uint8 clips [B, T, H, W, 3] with a random brightness, contrast and saturation gain per clip (the same
     for every frame of a clip), each factor uniform in [1 - strength, 1 + strength]: the look of a scene changes
     (another renderer's lighting, missing textures) while what happens in it does not."""
-    if not 0.0 <= strength < 1.0:
-        raise ValueError(f"photometric strength must be in [0, 1); got {strength}")
+    check_photometric(strength)
     gains = rng.uniform(1.0 - strength, 1.0 + strength, size=(len(clips), 3, 1, 1, 1, 1))
     brightness, contrast, saturation = gains[:, 0], gains[:, 1], gains[:, 2]
     x = clips.astype(np.float32) * brightness
@@ -77,8 +81,7 @@ class CorpusBatches:
                  paraphrase_prob: float = 0.5, unk_noun: float = 0.1, photometric: float = 0.0):
         if not rows:
             raise ValueError("CorpusBatches needs at least one index row")
-        if not 0.0 <= photometric < 1.0:
-            raise ValueError(f"photometric strength must be in [0, 1); got {photometric}")
+        check_photometric(photometric)
         self.rows, self.num_frames, self.shift, self.photometric = list(rows), num_frames, shift, photometric
         self.paraphrase_prob, self.unk_noun = paraphrase_prob, unk_noun
         self.groups = synonym_groups()

@@ -129,8 +129,9 @@ class WarpRenderer(BackendRenderer):
             self._init_mujoco_warp(context_args)
             contexts = [self._rc_host]
         sky = skybox_rgb(model)  # warp draws no skybox: a background of its mean colour instead
-        for context in contexts if sky is not None else ():
-            context.background_color = self._wp.uint32(packed_rgb(sky))  # read by every render call
+        if sky is not None:
+            for context in contexts:
+                context.background_color = self._wp.uint32(packed_rgb(sky))  # read by every render call
 
     # -- CUDA: MJX's warp implementation, jit-fusable ------------------------------------------------------
     def _init_mjx(self, context_args: dict) -> None:

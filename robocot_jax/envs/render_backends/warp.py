@@ -62,7 +62,8 @@ def render_model(model: mujoco.MjModel, textured: bool = True) -> mujoco.MjModel
     the texture's mean colour, the flat colour its texture averages to.
     """
     model = copy.copy(model)
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    model.opt.disableflags |= (mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+                               | mujoco.mjtDisableBit.mjDSBL_NATIVECCD)  # mujoco_warp >= 3.7 rejects margins with it
     if not textured:
         rgb_role = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
         for material, texture in enumerate(model.mat_texid[:, rgb_role]):

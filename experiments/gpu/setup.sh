@@ -14,7 +14,9 @@
 #   .gl/: the device README's apt-get download of libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2
 for f in .gl/*.deb; do [ -f "$f" ] && dpkg -x "$f" /; done
 ldconfig 2>/dev/null || true
-python3 -m pip install -q --no-deps --no-index wheels/*.whl 2>&1 | tail -2
+# WHEELS_DIR (default wheels) names the carried wheel folder: wheels_mj37 is wheels/ with mujoco and mujoco-mjx 3.7.0
+# (mjx 3.7.0 pins warp-lang 1.12.0: WARP_DIR=wheels_warp120) instead of 3.6.0, for warp's textures (session 39).
+python3 -m pip install -q --no-deps --no-index "${WHEELS_DIR:-wheels}"/*.whl 2>&1 | tail -2
 export MUJOCO_GL=egl PYOPENGL_PLATFORM=egl PYTHONUNBUFFERED=1 PYTHONPATH="$PWD:${PYTHONPATH:-}"
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true"
 export ROBOCOT_JAX_CACHE=/tmp/robocot_cache

@@ -153,8 +153,9 @@ def test_untextured_warp_model_takes_texture_means_and_the_skybox_background(dra
     table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, "table_wood")
     r, g, b = flat.mat_rgba[table, :3]
     assert r > g > b, "the wooden table averages to a brown, not the material's white"
-    for m in (flat, kept):  # the copies skip collision and the solver; the model itself is untouched
+    for m in (flat, kept):  # the copies skip collision, the solver and NATIVECCD; the model itself is untouched
         assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+        assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_NATIVECCD  # mujoco_warp 3.7 refuses margins with it
     assert not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
     sky = skybox_rgb(model)
     assert sky.shape == (3,) and 0.2 < sky.mean() < 0.8

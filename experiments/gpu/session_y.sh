@@ -19,7 +19,8 @@ if [ "${STAGE:-1}" = 1 ]; then
     --episodes 4 --size 64 --workers $(( $(nproc) - 2 ))
   du -sh "$CORPUS" 2>&1 | tee -a "$OUT/log.txt"
 fi
-left=$(( CALL_S - ($(date +%s) - T0) - 60 ))  # seconds of training left after loading (~50 s) and saving
+left=$(( CALL_S - ($(date +%s) - T0) - 60 ))  # each pretraining's wall limit (60 s kept for the tars and the return);
+# its --time-limit (training steps only) is 60 s less again, for loading the corpus (~50 s) and saving
 log "pretraining seeds $SEEDS with --time-limit $(( left - 60 ))"
 pids=()
 for seed in $SEEDS; do

@@ -5,9 +5,9 @@
 `--backend`, `--batch` and `--size` take several values: one process measures every combination (one JSON
 line each), sharing the env compile and the baseline per size. States are real env states (`robocot_jax.envs.make(task)`: batched resets + random steps). Reported:
 backend frames/s over `--repeats` renders of the batch (host arrays in, uint8 frames out; the warp backend
-on CUDA also reports frames/s of its jitted on-device call), the reference renderer's frames/s on
+on CUDA and raycast also report frames/s of their jitted on-device call), the reference renderer's frames/s on
 `--baseline-frames` of the same states, their ratio, and with `--every K` env steps/s of a rollout that
-renders every K steps (warp on CUDA: fused into one jitted rollout). `--fidelity` adds the mean absolute
+renders every K steps (warp on CUDA, raycast: fused into one jitted rollout). `--fidelity` adds the mean absolute
 difference to the reference frames (and, with `--encoder-checkpoint`, the encoder-embedding cosine).
 """
 
@@ -19,6 +19,8 @@ import platform
 import time
 
 from robocot_jax.envs.render_backends import BACKENDS
+
+JITTED_PATHS = ("mjx", "jax")  # backends whose `jax_render` runs inside jit: warp through MJX on CUDA, raycast
 
 
 def add_args(parser) -> None:
@@ -33,6 +35,7 @@ def add_args(parser) -> None:
     parser.add_argument("--workers", type=int, default=0, help="multiprocess workers (0: one per core)")
     parser.add_argument("--no-shadows", action="store_true")
     parser.add_argument("--no-reflections", action="store_true")
+    parser.add_argument("--supersample", type=int, default=1, help="raycast: rays per pixel side (RenderOptions)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--baseline-frames", type=int, default=64)
     parser.add_argument("--fidelity", action="store_true", help="compare frames with the reference renderer")
@@ -88,14 +91,14 @@ def _sim_states(env, state):
 
 
 def _rollout_env_steps_per_s(args, batch, env, state, rollout, renderer) -> dict:
-    """Env steps/s of `--steps` steps rendering every `--every` (host loop, or one fused jit for warp/mjx)."""
+    """Env steps/s of `--steps` steps rendering every `--every` (host loop, or one fused jit for the JITTED_PATHS)."""
     import jax
     import jax.numpy as jnp
 
     k = args.every
     steps = (args.steps or 4 * k) // k * k
     chunks = steps // k
-    fused = getattr(renderer, "path", "") == "mjx"
+    fused = getattr(renderer, "path", "") in JITTED_PATHS
     if fused:
         def fused_rollout(s, key):
             def body(carry, kk):
@@ -155,13 +158,15 @@ def _measure(args, backend: str, batch: int, size: int, env, state, rollout, opt
     extra = {} if backend == "renderer" else {"capacity": batch}
     row = {"backend": backend, "task": args.task, "batch": batch, "size": size, "camera": args.camera,
            "shadows": options.shadows, "reflections": options.reflections, **_device()}
+    if backend == "raycast":
+        row["supersample"] = options.supersample
     start = time.perf_counter()
     renderer = renderer_for_env(env, backend, args.camera, (size, size), options, **extra)
     row["setup_s"] = time.perf_counter() - start
     try:
         row["path"], row["workers"] = getattr(renderer, "path", "host"), getattr(renderer, "num_workers", 1)
         row["frames_per_s"], frames = _frames_per_s(renderer, sim, args.repeats)
-        if row["path"] == "mjx":
+        if row["path"] in JITTED_PATHS:
             import jax
 
             on_device, states = jax.jit(renderer.jax_render), _sim_states(env, state)
@@ -186,7 +191,7 @@ def _measure(args, backend: str, batch: int, size: int, env, state, rollout, opt
         row["ratio_on_device"] = row["frames_per_s_on_device"] / row["baseline_frames_per_s"]
     if args.fidelity:  # always against MetaWorld's look (default options), whatever knobs this row used
         n = min(len(reference), batch)
-        full = RenderOptions(workers=options.workers)
+        full = RenderOptions(workers=options.workers, supersample=options.supersample)
         if options != full:
             with renderer_for_env(env, "renderer", args.camera, (size, size), full) as renderer:
                 reference = renderer.render({k: np.asarray(v)[:n] for k, v in sim.items()})
@@ -204,7 +209,8 @@ def run(args) -> int:
 
     from robocot_jax.envs.render_backends import RenderOptions
 
-    options = RenderOptions(shadows=not args.no_shadows, reflections=not args.no_reflections, workers=args.workers)
+    options = RenderOptions(shadows=not args.no_shadows, reflections=not args.no_reflections, workers=args.workers,
+                            supersample=args.supersample)
     env, full_state, rollout = _env_states(args, max(args.batch))
     baselines: dict = {}
     for batch in sorted(args.batch):

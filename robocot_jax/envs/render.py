@@ -93,7 +93,7 @@ def _renderer(env: Any, size: tuple[int, int], camera: str) -> BatchRenderer:
     return BatchRenderer(env, size, camera)
 
 
-FAST_BACKENDS = ("multiprocess", "warp")  # robocot_jax.envs.render_backends
+FAST_BACKENDS = ("multiprocess", "warp", "raycast")  # robocot_jax.envs.render_backends
 
 
 @functools.lru_cache(maxsize=8)

@@ -1,15 +1,13 @@
 """Render backends against the reference `mujoco.Renderer` and against MetaWorld's own frames.
 
-States come from MetaWorld's drawer env itself (reset + random actions), so these tests do not depend on
-the MJX env. Frames are small (48x48) because OSMesa renders MetaWorld's meshes slowly on the 2-core CPU.
+States come from MetaWorld's drawer env itself (`drawer_scene`, fixtures `drawer` and `reference_frames` in
+conftest), so these tests do not depend on the MJX env.
 """
 
 from __future__ import annotations
 
-import copy
 import importlib.util
 
-import metaworld
 import mujoco
 import numpy as np
 import pytest
@@ -17,57 +15,18 @@ import pytest
 from robocot_jax.envs.render_backends import RenderOptions, SimStates, make_renderer
 from robocot_jax.envs.render_backends.fidelity import mean_abs_diff
 
-SIZE = (48, 48)
+from drawer_scene import MOVED, SIZE, metaworld_env, snapshot  # tests/envs/drawer_scene.py
+
 HAS_WARP = importlib.util.find_spec("warp") is not None
-
-
-def _metaworld_env(**kwargs):
-    env = metaworld.env_dict.ALL_V3_ENVIRONMENTS["drawer-open-v3"](**kwargs)
-    env._partially_observable, env._freeze_rand_vec, env._set_task_called = False, False, True
-    env.seeded_rand_vec = True  # object positions from env.np_random (seeded by env.seed), not the global np.random
-    return env
-
-
-MOVED = {"moved_bodies": ("drawer",), "moved_sites": ("goal",)}  # what MetaWorld's drawer reset places
-
-
-def _snapshot(env) -> tuple[np.ndarray, ...]:
-    m, d = env.model, env.data
-    return (d.qpos.copy(), d.qvel.copy(), d.mocap_pos.copy(), d.mocap_quat.copy(),
-            m.body("drawer").pos[None].copy(), m.site("goal").pos[None].copy())
-
-
-@pytest.fixture(scope="session")
-def drawer():
-    """(visual model, 4 distinct states): two resets (the drawer moves between them), random-action steps."""
-    env = _metaworld_env()
-    model = copy.deepcopy(env.model)  # MetaWorld writes body positions into its own model at reset
-    rng = np.random.default_rng(0)
-    rows = []
-    for seed in (0, 1):
-        env.seed(seed)  # MetaWorld's reset ignores its seed argument: unseeded, two resets can place the drawer alike
-        env.reset()
-        rows.append(_snapshot(env))
-        for _ in range(5):
-            env.step(rng.uniform(-1, 1, 4))
-        rows.append(_snapshot(env))
-    return model, SimStates(*(np.stack(col) for col in zip(*rows)))
-
-
-@pytest.fixture(scope="session")
-def reference_frames(drawer):
-    model, states = drawer
-    with make_renderer("renderer", model, "corner2", SIZE, **MOVED) as renderer:
-        return renderer.render(states)
 
 
 def test_reference_renderer_equals_metaworld_render():
     """Same state, same camera: our reference frame is MetaWorld's `env.render()` frame (orientation too)."""
-    env = _metaworld_env(render_mode="rgb_array", camera_name="corner2", width=SIZE[1], height=SIZE[0])
+    env = metaworld_env(render_mode="rgb_array", camera_name="corner2", width=SIZE[1], height=SIZE[0])
     env.reset(seed=1)
     mujoco.mj_forward(env.model, env.data)  # MetaWorld's reset leaves poses ~7 mm stale; render a settled state
     expected = env.render()
-    states = SimStates(*(x[None] for x in _snapshot(env)))
+    states = SimStates(*(x[None] for x in snapshot(env)))
     with make_renderer("renderer", env.model, "corner2", SIZE, **MOVED) as renderer:
         frame = renderer.render(states)[0]
     env.close()

@@ -3,6 +3,7 @@
 - "renderer": one `mujoco.Renderer` in this process (the reference; MetaWorld's own frames).
 - "multiprocess": the same renderer in N spawned processes fed through shared memory (CPU and GPU hosts).
 - "warp": MJX-Warp's batch ray-tracing renderer (extra `warp`; jit-fusable on a CUDA GPU).
+- "raycast": a ray caster written in JAX (no shadows, reflections or texture detail; jit-fusable anywhere).
 Every backend returns uint8 [N, H, W, 3] in MetaWorld's orientation. Imports are lazy so that worker
 processes and CPU-only installs never load warp.
 """
@@ -17,6 +18,7 @@ BACKENDS = {
     "renderer": ("robocot_jax.envs.render_backends.scene_renderer", "SceneRenderer"),
     "multiprocess": ("robocot_jax.envs.render_backends.multiprocess", "MultiprocessRenderer"),
     "warp": ("robocot_jax.envs.render_backends.warp", "WarpRenderer"),
+    "raycast": ("robocot_jax.envs.render_backends.raycast", "RaycastRenderer"),
 }
 
 
@@ -24,8 +26,9 @@ def make_renderer(backend: str, model, camera: str = "corner2", size: tuple[int,
                   options: RenderOptions = RenderOptions(), **kwargs):
     """A renderer with `.render(SimStates | env.sim_state dict) -> uint8 [*lead, H, W, 3]` and `.close()`.
 
-    kwargs: `moved_bodies`/`moved_sites` (names whose positions the states carry), and for multiprocess/warp
-    `capacity` (largest batch per pass; warp renders exactly that many worlds per call).
+    kwargs: `moved_bodies`/`moved_sites` (names whose positions the states carry), and for multiprocess, warp
+    and raycast `capacity` (largest batch per pass; warp renders exactly that many worlds per call, raycast
+    compiles for that many).
     """
     if backend not in BACKENDS:
         raise ValueError(f"render backend {backend!r} is not supported; choose one of {tuple(BACKENDS)}")

@@ -62,6 +62,8 @@ class RenderOptions:
     workers: processes of the multiprocess backend (0: one per CPU core, capped by the batch).
     textures: warp backend only (needs warp-lang >= 1.12; 1.11 renders untextured, each textured material in its
         texture's mean colour).
+    supersample: raycast backend only: rays per pixel side, box-filtered (MuJoCo's offscreen buffer is
+        multisampled, so its edges are smooth; 2 cut the mean absolute difference to it from 7.7 to 5.1 at 48x48).
     shadow_size: side of the shadow map (0: the scene's own, 4096 in MetaWorld) for the MuJoCo-renderer
         backends. With OSMesa at 64x64 the 4096² map is most of a frame's cost: 1024 measured 61 vs 108-112
         ms/frame (224x224: 82 vs 128) at a mean absolute pixel difference of 0.07 (0.05) on 0-255.
@@ -72,6 +74,7 @@ class RenderOptions:
     workers: int = 0
     textures: bool = True
     shadow_size: int = 0
+    supersample: int = 1
 
     def __post_init__(self):
         if not isinstance(self.workers, int) or self.workers < 0:
@@ -79,6 +82,8 @@ class RenderOptions:
         if not isinstance(self.shadow_size, int) or self.shadow_size < 0:
             raise ValueError(f"RenderOptions.shadow_size must be an int >= 0 (0 = the scene's own); "
                              f"got {self.shadow_size!r}")
+        if not isinstance(self.supersample, int) or self.supersample < 1:
+            raise ValueError(f"RenderOptions.supersample must be an int >= 1; got {self.supersample!r}")
 
     def apply_to(self, scene: mujoco.MjvScene) -> None:
         """Set the shadow and reflection flags of a MuJoCo scene (a `mujoco.Renderer`'s or gymnasium's viewer's)."""
@@ -148,6 +153,11 @@ def set_state(model: mujoco.MjModel, data: mujoco.MjData, states: SimStates, i: 
     data.qpos[:], data.qvel[:] = states.qpos[i], states.qvel[i]
     data.mocap_pos[:], data.mocap_quat[:] = states.mocap_pos[i], states.mocap_quat[i]
     mujoco.mj_forward(model, data)
+
+
+def pad_rows(x: np.ndarray, n: int) -> np.ndarray:
+    """`x` with its last row repeated up to `n` rows (backends that compile for a fixed batch)."""
+    return x if len(x) == n else np.concatenate([x, np.repeat(x[-1:], n - len(x), axis=0)])
 
 
 class BackendRenderer:

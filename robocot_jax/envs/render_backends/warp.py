@@ -24,7 +24,7 @@ import copy
 import mujoco
 import numpy as np
 
-from robocot_jax.envs.render_backends.base import BackendRenderer, RenderOptions, SimStates
+from robocot_jax.envs.render_backends.base import BackendRenderer, RenderOptions, SimStates, pad_rows
 
 
 PATHS = ("auto", "mjx", "mujoco_warp")  # auto: mjx on CUDA, mujoco_warp elsewhere
@@ -197,15 +197,10 @@ class WarpRenderer(BackendRenderer):
         out = np.empty((states.batch, self.height, self.width, 3), np.uint8)
         for start in range(0, states.batch, self.capacity):
             stop = min(start + self.capacity, states.batch)
-            chunk = SimStates(*(_pad(x[start:stop], self.capacity) for x in states))
+            chunk = SimStates(*(pad_rows(x[start:stop], self.capacity) for x in states))
             if self.path == "mjx":
                 frames = np.asarray(self._jit_render(chunk))
             else:
                 frames = self._render_host(chunk)
             out[start:stop] = frames[: stop - start]
         return out
-
-
-def _pad(x: np.ndarray, n: int) -> np.ndarray:
-    """`x` with its last row repeated up to `n` rows (warp renders a fixed number of worlds)."""
-    return x if len(x) == n else np.concatenate([x, np.repeat(x[-1:], n - len(x), axis=0)])

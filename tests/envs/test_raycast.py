@@ -120,3 +120,15 @@ def test_bad_scenes_and_settings_raise_clear_errors(drawer):
     scene = build_scene(model)
     assert scene.triangles == int(model.mesh_facenum[model.geom_dataid[
         (model.geom_type == G.mjGEOM_MESH) & (model.geom_group <= 2) & (model.geom_rgba[:, 3] > 0)]].sum())
+
+
+@pytest.mark.parametrize("task", ["assembly-v3", "box-close-v3"])
+def test_scenes_mjx_refuses_for_physics_load_for_poses(task):
+    """MJX refuses these scenes' cylinder-box pairs and mesh margins for physics; the ray caster's kinematics
+    copy has no collision pairs, so it loads them (all 50 v3 scenes checked by hand, session 40)."""
+    import metaworld
+
+    env = metaworld.env_dict.ALL_V3_ENVIRONMENTS[task]()
+    with make_renderer("raycast", env.model, "corner2", (8, 8), capacity=1) as renderer:
+        assert renderer.scene.triangles > 60_000  # the Sawyer's visual meshes
+    env.close()

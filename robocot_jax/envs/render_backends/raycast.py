@@ -30,6 +30,15 @@ def camera_rays(fovy_deg: float, height: int, width: int) -> np.ndarray:
     return (rays / np.linalg.norm(rays, axis=-1, keepdims=True)).astype(np.float32)
 
 
+def kinematics_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of `model` with no collision pairs (contype/conaffinity 0, contacts and constraints off): MJX then
+    accepts every MetaWorld scene (it refuses some of their geom pairs, unused here), for poses only."""
+    model = copy.copy(model)
+    model.geom_contype[:], model.geom_conaffinity[:] = 0, 0
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    return model
+
+
 def shade(scene, surface, normal, view, point, light_pos, light_dir, head_dir):
     """Colours [R, 3] on 0-1 of hits with `surface` [R], world `normal` [R, 3], toward-viewer `view` [R, 3]."""
     import jax.numpy as jnp
@@ -90,9 +99,7 @@ class RaycastRenderer(BackendRenderer):
 
         self.capacity, self.env_batch, self.top_k, self.max_rounds = capacity, env_batch, top_k, max_rounds
         self.scene = build_scene(model, leaf_size)
-        render_model = copy.copy(model)
-        render_model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
-        self._mx = mjx.put_model(render_model)
+        self._mx = mjx.put_model(kinematics_model(model))
         self._d0 = mjx.make_data(self._mx)
         self.supersample = supersample = options.supersample
         pixels = self.height * self.width * supersample ** 2

@@ -63,8 +63,10 @@ def _env_states(args, batch: int):
     step = jax.vmap(env.step)
 
     def rollout(state, key, steps):
+        n = state.obs.shape[0]  # the batch of this call: smaller --batch values reuse this function
+
         def body(carry, k):
-            actions = jax.random.uniform(k, (batch, env.action_size), minval=-1.0, maxval=1.0)
+            actions = jax.random.uniform(k, (n, env.action_size), minval=-1.0, maxval=1.0)
             return step(carry, actions), ()
 
         return jax.lax.scan(body, state, jax.random.split(key, steps))[0]

@@ -185,6 +185,25 @@ def test_batched_render_backend_matches_inline_frames(tmp_path_factory):
         dataclasses.replace(TINY_CORPUS, render_backend="madrona")
 
 
+def test_raycast_render_backend_draws_the_inline_corpus_scene(tmp_path_factory):
+    """The JAX ray caster as the corpus's batched backend: the same index as inline, frames of the same scene
+    (not equal: no shadows, texture detail or multisampling; inline is MuJoCo's plain look)."""
+    base = tmp_path_factory.getbasetemp()
+    inline = tiny_corpus(base)
+    folder = base / "tiny_corpus_raycast"
+    corpus.build_corpus(TINY_TASKS, folder, dataclasses.replace(TINY_CORPUS, render_backend="raycast"),
+                        progress=False)
+    rows = corpus.load_index(folder)
+    assert rows == corpus.load_index(inline)
+    diffs = []
+    for name in sorted({r["file"] for r in rows}):
+        ours, ref = np.load(folder / name)["frames"], np.load(inline / name)["frames"]
+        assert ours.shape == ref.shape and ours.dtype == np.uint8 and ours.std() > 5
+        diffs.append(np.abs(ours.astype(float) - ref).mean())
+        assert diffs[-1] < np.abs(ours[:, ::-1].astype(float) - ref).mean() / 2, name  # right side up
+    assert max(diffs) < 25.0, diffs
+
+
 def test_cameras_choose_the_view_and_a_rebuild_never_reuses_another_cameras_episode(tmp_path):
     cfg = dataclasses.replace(TINY_CORPUS, kinds=("expert",), cameras=("corner2",))
     folder = tmp_path / "c2"

@@ -5,7 +5,11 @@ model with contacts off, so every MetaWorld scene loads), intersected with primi
 (`raycast_geometry`, exact nearest hits), shaded with the model's lights and headlight (Blinn-Phong as MuJoCo's
 fixed-function pipeline, two-sided). Not drawn: shadows, reflections, texture detail (a textured surface takes its
 texture's mean colour), the skybox (its mean colour is the background), transparency; `RenderOptions`' shadow and
-reflection flags are ignored, its `supersample` is honoured. Pure JAX: `jax_render(states)` can sit inside a jitted rollout on any device.
+reflection flags are ignored, its `supersample` is honoured. Pure JAX: `jax_render(states)` can sit inside a
+jitted rollout on any device. Measured (session 40): on the 10 paper tasks at 64 px, mean absolute difference 6.9
+on 0-255 to MetaWorld's own frames, default-encoder cosine 0.951 (`experiments/results/raycast_fidelity_cpu/`);
+964 frames/s at 84 px and 4,096 envs on an H200 (`experiments/results/gpu_session40/`); ~6 frames/s at 64 px on
+a 2-core CPU.
 """
 
 from __future__ import annotations
@@ -87,7 +91,7 @@ class RaycastRenderer(BackendRenderer):
 
     def __init__(self, model: mujoco.MjModel, camera: str = "corner2", size: tuple[int, int] = (84, 84),
                  options: RenderOptions = RenderOptions(), moved_bodies: tuple[str, ...] = (),
-                 moved_sites: tuple[str, ...] = (), capacity: int = 64, env_batch: int = 16, leaf_size: int = 32,
+                 moved_sites: tuple[str, ...] = (), capacity: int = 64, env_batch: int = 32, leaf_size: int = 64,
                  top_k: int = 4, tile: int = 1024, max_rounds: int = 64):
         super().__init__(model, camera, size, options, moved_bodies, moved_sites)
         for name, value in (("capacity", capacity), ("env_batch", env_batch), ("top_k", top_k), ("tile", tile),

@@ -81,10 +81,12 @@ def shade(scene, surface, normal, view, point, light_pos, light_dir, head_dir):
 class RaycastRenderer(BackendRenderer):
     """Batch renderer in JAX (see the module docstring).
 
-    capacity: most envs per compiled call from the host (a smaller batch is padded to a power of two); env_batch: envs vmapped at once
-    inside it (memory: each holds a [tile, leaves] array of box entry distances); tile: rays per step;
-    leaf_size: triangles per BVH leaf; top_k: leaves tested per round; max_rounds: a cap that exact scenes never
-    reach (rounds stop when no untested box is nearer than the hit). `options.supersample`: rays per pixel side.
+    capacity: most envs per compiled call from the host (a smaller batch is padded to a power of two);
+    env_batch: envs vmapped at once inside it (memory: each holds a [tile, leaves] array of box entry distances);
+    tile: rays per step; leaf_size: triangles per BVH leaf; top_k: leaves tested per round; max_rounds: a cap on
+    rounds (they stop once no untested box is nearer than the hit; a ray cut by the cap may keep a farther hit).
+    Defaults: the fastest of the settings tried on an H200 (`experiments/results/gpu_session40/`).
+    `options.supersample`: rays per pixel side.
     """
 
     path = "jax"
@@ -137,8 +139,9 @@ class RaycastRenderer(BackendRenderer):
 
         def tile_colours(rays_cam):
             dirs = rays_cam @ cam_mat.T  # [R, 3] world
-            t, n_local = primitive_hits(sc.prim_type, sc.prim_size, jnp.einsum("pk,pkj->pj", origin - prim_pos, prim_mat),
-                                        jnp.einsum("rk,pkj->rpj", dirs, prim_mat))  # in each primitive's frame
+            origin_local = jnp.einsum("pk,pkj->pj", origin - prim_pos, prim_mat)  # in each primitive's frame
+            t, n_local = primitive_hits(sc.prim_type, sc.prim_size, origin_local,
+                                        jnp.einsum("rk,pkj->rpj", dirs, prim_mat))
             j = jnp.argmin(t, -1)
             rows = jnp.arange(dirs.shape[0])
             t_prim = t[rows, j]

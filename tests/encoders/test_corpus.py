@@ -163,17 +163,23 @@ def test_corpus_is_deterministic_across_worker_counts(tmp_path_factory):
         np.testing.assert_array_equal(np.load(one / row["file"])["frames"], np.load(two / row["file"])["frames"])
 
 
+def _inline_and_batched(base, backend: str):
+    """(inline corpus folder, the same corpus rendered by `backend` afterwards, its index rows); the two indexes
+    are equal (captions come from the same state traces)."""
+    inline = tiny_corpus(base)
+    batched = base / f"tiny_corpus_{backend}"
+    corpus.build_corpus(TINY_TASKS, batched, dataclasses.replace(TINY_CORPUS, render_backend=backend),
+                        progress=False)
+    rows = corpus.load_index(batched)
+    assert rows == corpus.load_index(inline)
+    return inline, batched, rows
+
+
 def test_batched_render_backend_matches_inline_frames(tmp_path_factory):
     """Recording states and rendering them afterwards (one batch per task and camera) gives the inline corpus:
     the same index (captions come from the same state traces) and nearly the same frames (the backend draws the
     recorded qpos after mj_forward; inline frames carry the last physics substep's kinematics)."""
-    base = tmp_path_factory.getbasetemp()
-    inline = tiny_corpus(base)
-    batched = base / "tiny_corpus_renderer"
-    corpus.build_corpus(TINY_TASKS, batched, dataclasses.replace(TINY_CORPUS, render_backend="renderer"),
-                        progress=False)
-    rows = corpus.load_index(batched)
-    assert rows == corpus.load_index(inline)
+    inline, batched, rows = _inline_and_batched(tmp_path_factory.getbasetemp(), "renderer")
     meta = json.loads((batched / "meta.json").read_text())
     assert "'renderer'" in meta["renderer"] and meta["config"]["render_backend"] == "renderer"
     for name in sorted({r["file"] for r in rows}):
@@ -188,13 +194,7 @@ def test_batched_render_backend_matches_inline_frames(tmp_path_factory):
 def test_raycast_render_backend_draws_the_inline_corpus_scene(tmp_path_factory):
     """The JAX ray caster as the corpus's batched backend: the same index as inline, frames of the same scene
     (not equal: no shadows, texture detail or multisampling; inline is MuJoCo's plain look)."""
-    base = tmp_path_factory.getbasetemp()
-    inline = tiny_corpus(base)
-    folder = base / "tiny_corpus_raycast"
-    corpus.build_corpus(TINY_TASKS, folder, dataclasses.replace(TINY_CORPUS, render_backend="raycast"),
-                        progress=False)
-    rows = corpus.load_index(folder)
-    assert rows == corpus.load_index(inline)
+    inline, folder, rows = _inline_and_batched(tmp_path_factory.getbasetemp(), "raycast")
     diffs = []
     for name in sorted({r["file"] for r in rows}):
         ours, ref = np.load(folder / name)["frames"], np.load(inline / name)["frames"]

@@ -136,10 +136,10 @@ class RaycastRenderer(BackendRenderer):
         body_mat = d.xmat[sc.light_body]  # mjx.Data has no light poses: a fixed light's, from its body's
         light_pos = d.xpos[sc.light_body] + jnp.einsum("kij,kj->ki", body_mat, sc.light_pos)
         light_dir = jnp.einsum("kij,kj->ki", body_mat, sc.light_dir)
+        origin_local = jnp.einsum("pk,pkj->pj", origin - prim_pos, prim_mat)  # in each primitive's frame
 
         def tile_colours(rays_cam):
             dirs = rays_cam @ cam_mat.T  # [R, 3] world
-            origin_local = jnp.einsum("pk,pkj->pj", origin - prim_pos, prim_mat)  # in each primitive's frame
             t, n_local = primitive_hits(sc.prim_type, sc.prim_size, origin_local,
                                         jnp.einsum("rk,pkj->rpj", dirs, prim_mat))
             j = jnp.argmin(t, -1)

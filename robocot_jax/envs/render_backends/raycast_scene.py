@@ -15,6 +15,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from robocot_jax.envs.render_backends.base import pad_rows
 from robocot_jax.envs.render_backends.warp import skybox_rgb, texture_mean_rgb
 
 VISIBLE_GROUPS = (0, 1, 2)  # mujoco.MjvOption's default geomgroup/sitegroup
@@ -95,15 +96,13 @@ def mesh_leaves(model: mujoco.MjModel, mesh: int, leaf_size: int) -> tuple[np.nd
     order = np.argsort(_morton(tri.mean(axis=1)), kind="stable")
     tri, tri_normal = tri[order], tri_normal[order]
     count = -(-len(tri) // leaf_size)
-    pad = count * leaf_size - len(tri)
     valid = np.arange(count * leaf_size) < len(tri)
-    tri = np.concatenate([tri, np.repeat(tri[-1:], pad, axis=0)])
-    tri_normal = np.concatenate([tri_normal, np.repeat(tri_normal[-1:], pad, axis=0)])
     shape = (count, leaf_size, 3, 3)
-    return tri.reshape(shape), tri_normal.reshape(shape), valid.reshape(count, leaf_size)
+    return (pad_rows(tri, count * leaf_size).reshape(shape), pad_rows(tri_normal, count * leaf_size).reshape(shape),
+            valid.reshape(count, leaf_size))
 
 
-def build_scene(model: mujoco.MjModel, leaf_size: int = 32) -> RaycastScene:
+def build_scene(model: mujoco.MjModel, leaf_size: int = 64) -> RaycastScene:
     """The RaycastScene of `model`; a ValueError names a visible geom or site of a type it cannot draw."""
     if not isinstance(leaf_size, int) or leaf_size < 1:
         raise ValueError(f"leaf_size must be an int >= 1; got {leaf_size!r}")
@@ -129,10 +128,8 @@ def build_scene(model: mujoco.MjModel, leaf_size: int = 32) -> RaycastScene:
                                  f"{[G(t).name for t in PRIMITIVE_TYPES]} and meshes")
     if not leaves:  # keep the arrays' shapes valid: one invisible leaf
         leaves = [(np.zeros((leaf_size, 3, 3)), np.zeros((leaf_size, 3, 3)), np.zeros(leaf_size, bool), 0, 0)]
-    if not prims:
+    if not prims:  # (each primitive adds a surface, so `surfaces` is never empty below)
         raise ValueError("the model has no visible primitive geom or site (the ray caster needs at least one)")
-    if not surfaces:
-        surfaces = [(np.zeros(3), 0.0, 0.0, 0.0)]
     f32 = lambda xs: np.asarray(xs, np.float32)  # noqa: E731
     headlight = model.vis.headlight
     sky = skybox_rgb(model)

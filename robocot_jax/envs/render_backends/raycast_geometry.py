@@ -2,7 +2,7 @@
 
 Meshes: their triangles, posed in world space each frame, sit in leaves (`raycast_scene`); each ray enters leaves'
 boxes nearest first, `top_k` at a time, until no untested box is nearer than its nearest hit, so the hit is the
-nearest triangle's (exact, not sampled), in a few rounds for most rays.
+nearest triangle's (exact, not sampled). How many rounds rays take was not measured.
 """
 
 from __future__ import annotations

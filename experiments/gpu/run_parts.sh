@@ -4,7 +4,7 @@
 #
 #   OUT=DIR [CALL_S=560] bash experiments/gpu/run_parts.sh [+]JOB[@LIMIT] [KEY=VALUE ...] [[+]JOB[@LIMIT] ...] [wait]
 #
-# JOB names experiments/gpu/JOB.sh (bench_env, bench_train, bench_sweep, bench_render, bench_corpus, learning_check,
+# JOB names experiments/gpu/JOB.sh (bench_env, bench_train, bench_sweep, bench_render, bench_corpus, check_tasks, learning_check,
 # python; each file's header lists its knobs).  KEY=VALUE words after a job set that job's environment only; two
 # keys belong to this script: PART=NAME names the job's output (default: the job's name) and EXT=txt stores a job
 # whose stdout is not JSON lines.  The job's stdout goes to $OUT/PART.jsonl (appended, so a job named twice

@@ -6,6 +6,7 @@
 Env steps are agent steps (each = frame_skip physics steps). Ours: `--steps` steps of `vmap(env.step)`
 under uniform random actions inside one `lax.scan`, timed after compilation (compile time reported
 separately), best of `--repeats`. MetaWorld: `--metaworld-steps` random-action steps of its gym env.
+A (task, backend, batch) whose run raises gets a row with the error, the others still run, and the exit code is 1.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def run(args) -> int:
         physics.check_backend(backend)
     names = tasks.resolve_tasks(args.tasks)  # a name that is no MetaWorld task: one line, exit 2 (bench.main)
     device = f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}"
-    rows = []
+    rows, errors = [], []
     if not args.json:
         print(HEADER, flush=True)
     for name in names:
@@ -109,7 +110,15 @@ def run(args) -> int:
                 print(json.dumps({"task": name, "backend": backend, "status": "not supported", "note": why})
                       if args.json else f"{name}: not run on {backend}: {why}")
                 continue
-            ours = ours_steps_per_second(name, batch, args.steps, args.repeats, backend)
+            try:
+                ours = ours_steps_per_second(name, batch, args.steps, args.repeats, backend)
+            except Exception as err:  # one task's fault (a backend's compile, memory) must not end the sweep
+                failed = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:500]
+                errors.append(name)
+                print(json.dumps({"task": name, "backend": backend, "batch": batch, "status": "error",
+                                  "error": failed}) if args.json else f"{name}: error on {backend}: {failed}",
+                      flush=True)
+                continue
             row = {"task": name, "backend": backend, "batch": batch, "steps": args.steps,
                    "ours_steps_per_s": round(ours["steps_per_s"], 1),
                    "compile_s": round(ours["compile_s"], 1), "metaworld_steps_per_s": round(mw, 1),
@@ -123,4 +132,4 @@ def run(args) -> int:
     if not args.json:
         print(f"({device}, jax {jax.__version__}; env steps = agent steps of frame_skip physics steps each; "
               f"best of {args.repeats} repeats)")
-    return 0
+    return 1 if errors else 0

@@ -4,6 +4,7 @@ test: fast, nothing is stepped."""
 
 from __future__ import annotations
 
+import json
 import pathlib
 
 import pytest
@@ -94,3 +95,34 @@ def test_every_registered_task_has_a_reward_parity_test():
     covered = [(name, cls) for module in modules for name, cls in module.TASKS.items()]
     assert sorted(name for name, _ in covered) == sorted(tasks.TASKS)  # each once
     assert all(tasks.TASKS[name] is cls for name, cls in covered)
+
+
+def test_a_task_that_raises_gets_an_error_row_and_the_others_still_run(monkeypatch, capsys):
+    from robocot_jax.benchmarks import env as env_bench
+
+    def fake_check(name, *args):
+        if name == "reach-v3":
+            raise RuntimeError("warp: kernel compile failed\nsecond line")
+        return {"task": name, "expert_ours": 1.0, "expert_metaworld": 1.0, "reset_obs_error": 0.0,
+                "hand_error_mm": 0.0, "passed": True, "seconds": 0.0}
+
+    monkeypatch.setattr(check, "check_task", fake_check)
+    assert check.main(["--tasks", "reach-v3,push-v3", "--json"]) == 1
+    rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert rows[0] == {"task": "reach-v3", "physics": "jax", "status": "error", "passed": False,
+                       "error": "RuntimeError: warp: kernel compile failed"}
+    assert rows[1]["task"] == "push-v3" and rows[1]["passed"]
+    assert rows[2]["errors"] == ["reach-v3"] and rows[2]["checked"] == 2 and rows[2]["passed"] == 1
+
+    def fake_ours(name, batch, *args):
+        if name == "reach-v3":
+            raise MemoryError("out of memory")
+        return {"steps_per_s": 10.0 * batch, "compile_s": 0.0}
+
+    monkeypatch.setattr(env_bench, "ours_steps_per_second", fake_ours)
+    monkeypatch.setattr(env_bench, "metaworld_steps_per_second", lambda name, steps: 5.0)
+    assert bench.main(["env", "--tasks", "reach-v3,push-v3", "--batch", "2", "--json"]) == 1
+    rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert rows[0] == {"task": "reach-v3", "backend": "jax", "batch": 2, "status": "error",
+                       "error": "MemoryError: out of memory"}
+    assert rows[1]["task"] == "push-v3" and rows[1]["ratio"] == 4.0

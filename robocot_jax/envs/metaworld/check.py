@@ -8,8 +8,8 @@
 Per task: MetaWorld's scripted expert success in our env and in MetaWorld's (same random vectors,
 `--steps` limit), max reset-observation error, max hand distance under 50 shared random actions, and
 (with --render) the mean pixel difference of a reset frame. Tasks not registered yet, or not run by the chosen
-physics backend (`tasks.UNSUPPORTED_BACKENDS`), are reported as such. Exit code 1 if a checked task misses a
-threshold (expert >= 0.9, or >= MetaWorld's own expert - 0.05 where that is lower; obs <= 1e-3; hand <= 5 mm;
+physics backend (`tasks.UNSUPPORTED_BACKENDS`), are reported as such; a task whose check raises gets a row with the error
+and the others still run. Exit code 1 if a checked task misses a threshold or errs (expert >= 0.9, or >= MetaWorld's own expert - 0.05 where that is lower; obs <= 1e-3; hand <= 5 mm;
 pixels < 2); 2 for a name that is no MetaWorld v3 task or set.
 """
 
@@ -85,12 +85,16 @@ def main(argv: list[str] | None = None) -> int:
             row = {"task": name, "status": f"not run on {args.physics}", "passed": None,
                    "note": tasks.UNSUPPORTED_BACKENDS[name][args.physics]}
         else:
-            row = check_task(name, args.episodes, args.steps, args.seed, args.render, args.physics)
+            try:
+                row = check_task(name, args.episodes, args.steps, args.seed, args.render, args.physics)
+            except Exception as err:  # one task's fault (a backend's compile, a scene) must not end the sweep
+                row = {"task": name, "physics": args.physics, "status": "error", "passed": False,
+                       "error": f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:500]}
         rows.append(row)
         if args.json:
             print(json.dumps(row), flush=True)
         elif "status" in row:
-            print(f"{name:26s} {row['status']}", flush=True)
+            print(f"{name:26s} {row['status']}" + (f": {row['error']}" if "error" in row else ""), flush=True)
         else:
             print(f"{name:26s} expert ours {row['expert_ours']:.2f}  metaworld {row['expert_metaworld']:.2f}  "
                   f"reset obs err {row['reset_obs_error']:.1e}  hand err {row['hand_error_mm']:.2f} mm  "
@@ -99,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     checked = [r for r in rows if r["passed"] is not None]
     summary = {"summary": True, "checked": len(checked), "passed": sum(r["passed"] for r in checked),
                "not_registered": [r["task"] for r in rows if r.get("status") == "not registered"],
+               "errors": [r["task"] for r in rows if r.get("status") == "error"],
                "not_run": [r["task"] for r in rows if r["passed"] is None and r.get("status") != "not registered"]}
     print(json.dumps(summary) if args.json else f"passed {summary['passed']}/{summary['checked']} checked tasks; "
           f"not registered: {summary['not_registered']}; not run on {args.physics}: {summary['not_run']}")

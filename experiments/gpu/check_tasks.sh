@@ -11,10 +11,13 @@ names=$("$PY" -c "from robocot_jax.envs import tasks; print(' '.join(tasks.resol
 read -ra names <<< "$names"
 shards=${SHARDS:-6}
 pids=()
-finish() {
+finish() {  # only JSON rows to stdout (warp may print to it); the count of other lines and each shard's stderr tail
   kill "${pids[@]}" 2>/dev/null; wait 2>/dev/null
-  for ((i = 0; i < shards; i++)); do cat "/tmp/check_shard_$i.jsonl" 2>/dev/null; done
-  for ((i = 0; i < shards; i++)); do tail -n 3 "/tmp/check_shard_$i.err" 2>/dev/null; done >&2
+  for ((i = 0; i < shards; i++)); do grep -h '^{' "/tmp/check_shard_$i.jsonl" 2>/dev/null; done
+  for ((i = 0; i < shards; i++)); do
+    echo "shard $i: $(grep -vc '^{' "/tmp/check_shard_$i.jsonl" 2>/dev/null) other stdout lines"
+    tail -n 3 "/tmp/check_shard_$i.err" 2>/dev/null
+  done >&2
 }
 trap 'finish; exit 124' TERM
 for ((i = 0; i < shards; i++)); do

@@ -4,17 +4,17 @@
 #
 #   OUT=DIR [CALL_S=560] bash experiments/gpu/run_parts.sh [+]JOB[@LIMIT] [KEY=VALUE ...] [[+]JOB[@LIMIT] ...] [wait]
 #
-# JOB names experiments/gpu/JOB.sh (bench_env, bench_train, bench_sweep, bench_render, bench_corpus, check_tasks, learning_check,
-# python; each file's header lists its knobs).  KEY=VALUE words after a job set that job's environment only; two
-# keys belong to this script: PART=NAME names the job's output (default: the job's name) and EXT=txt stores a job
-# whose stdout is not JSON lines.  The job's stdout goes to $OUT/PART.jsonl (appended, so a job named twice
-# shares one file), the last PART_TAIL lines of its stderr to $OUT/log.txt beside start/end lines with the exit
-# code (124: cut by its limit).  LIMIT is in seconds; without it the job gets what is left of CALL_S less MARGIN_S
-# (default 30 s, for returning the files).  +JOB starts the job in the background, beside the jobs after it (they
-# share the machine, so no timing of either is an alone figure); `wait` waits for the background jobs, and all
-# are waited for at the end.  NEEDS="PATH ..." stops the call (exit 3) unless every PATH exists, e.g. NEEDS=wheels
-# for a call that must find the warm machine of the call before.  experiments/gpu/setup.sh is sourced first
-# (SETUP_INSTALL=0 skips its installs).
+# JOB names experiments/gpu/JOB.sh (bench_env, bench_train, bench_sweep, bench_render, bench_corpus, check_tasks,
+# learning_check, python; each file's header lists its knobs).  KEY=VALUE words after a job set that job's environment
+# only; two keys belong to this script: PART=NAME names the job's output (default: the job's name) and EXT=txt stores
+# a job whose stdout is not JSON lines.  The job's stdout goes to $OUT/PART.jsonl (appended, so a job named twice
+# shares one file), the last PART_TAIL lines of its stderr to $OUT/log.txt beside start/end lines with the exit code
+# (124: cut by its limit).  LIMIT is in seconds; without it the job gets what is left of CALL_S less MARGIN_S (default
+# 30 s, for returning the files).  +JOB starts the job in the background, beside the jobs after it (they share the
+# machine, so no timing of either is an alone figure); `wait` waits for the background jobs, and all are waited for at
+# the end.  NEEDS="PATH ..." stops the call (exit 3) unless every PATH exists, e.g. NEEDS=wheels for a call that must
+# find the warm machine of the call before.  experiments/gpu/setup.sh is sourced first (SETUP_INSTALL=0 skips its
+# installs).
 #
 # Example (the single-GPU seed-scaling table, then pixel observations with the rest of the call):
 #   OUT=$OUT bash experiments/gpu/run_parts.sh bench_sweep@300 SEEDS="1 8 32 128" \

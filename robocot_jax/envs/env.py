@@ -21,6 +21,7 @@ from flax import struct
 from mujoco import mjx
 
 from robocot_jax.envs import physics, scene
+from robocot_jax.envs.scene import HAND_RESET_STEPS
 from robocot_jax.envs.tasks.base import Sim, Task
 from robocot_jax.render import RenderOptions, renderer_for_env
 
@@ -83,9 +84,13 @@ class MetaWorldEnv:
         self._site_ids = np.array([self.mj_model.site(n).id for n in task.moved_sites], dtype=np.int32)
         self._advance = physics.make_advance(self.mj_model, config.backend, self._body_ids, config.frame_skip,
                                              config.native_threads, task.touch_geom)
-        self._settle = (physics.make_advance(self.mj_model, config.backend, self._body_ids,
-                                             config.frame_skip * task.settle_steps, config.native_threads)
-                        if task.settle_steps else None)
+        if 0 < task.settle_steps < HAND_RESET_STEPS:
+            raise ValueError(f"{task.name}: settle_steps {task.settle_steps} must be 0 or >= the hand reset's "
+                             f"{HAND_RESET_STEPS} env steps")
+        # the hand reset's steps, then what reset_model adds after it: `init_tcp` is read between the two
+        self._settle = [physics.make_advance(self.mj_model, config.backend, self._body_ids, config.frame_skip * n,
+                                             config.native_threads)
+                        for n in (HAND_RESET_STEPS, task.settle_steps - HAND_RESET_STEPS) if task.settle_steps and n]
         self._mocap_low = np.asarray(task.mocap_low if task.mocap_low is not None else task.hand_low)
         self._mocap_high = np.asarray(task.mocap_high if task.mocap_high is not None else task.hand_high)
         goal_low = task.goal_low if task.goal_low is not None else task.hand_low
@@ -153,7 +158,7 @@ class MetaWorldEnv:
             if self.task.moved_sites else jnp.zeros((0, 3)),
         }
         model = self.model_for(info)
-        hs = self._hand_state if self._settle is None else self._settled_hand_state(model, info["body_pos"])
+        hs = self._settled_hand_state(model, info["body_pos"]) if self._settle else self._hand_state
         qpos, qvel = hs["qpos"], hs["qvel"]
         for i, v in placement.qpos.items():
             qpos = qpos.at[i].set(v)
@@ -161,7 +166,7 @@ class MetaWorldEnv:
             qvel = qvel.at[i].set(v)
         data = self._data0.replace(qpos=qpos, qvel=qvel, mocap_pos=hs["mocap_pos"], mocap_quat=hs["mocap_quat"],
                                    ctrl=hs["ctrl"], qacc_warmstart=hs["qacc_warmstart"])
-        hand_data = physics.kinematics(model, self._data0.replace(qpos=self._hand_state["qpos"]))
+        hand_data = physics.kinematics(model, self._data0.replace(qpos=hs.get("hand_qpos", hs["qpos"])))
         init_tcp = Sim(self.mj_model, hand_data).tcp_center
         data = physics.kinematics(model, data)
         sim = Sim(self.mj_model, data, self._pad_forces(jnp.zeros(2)))  # reset's evaluate only names the metrics
@@ -178,13 +183,18 @@ class MetaWorldEnv:
 
     def _settled_hand_state(self, model: mjx.Model, body_pos: jax.Array) -> dict[str, jax.Array]:
         """`scene.hand_reset_state` rerun from `mj_resetData` on this backend's physics with the episode's moved
-        bodies (`Task.settle_steps`): where they push objects during MetaWorld's hand reset, the objects' poses
-        after it depend on the episode (the hand's do not: `init_tcp` keeps the cached hand reset's)."""
+        bodies (`Task.settle_steps`): where the bodies touch objects or the hand during MetaWorld's hand reset, the
+        poses after it depend on the episode. `hand_qpos` is the state at the hand reset's end, where MetaWorld
+        reads `init_tcp`; `qpos` is the state after the steps reset_model adds."""
         hs = self._hand_state
-        start = self._data0.replace(qpos=jnp.asarray(self.mj_model.qpos0, jnp.float32), mocap_pos=hs["mocap_pos"],
-                                    mocap_quat=hs["mocap_quat"], ctrl=hs["ctrl"])
-        data, _ = self._settle(model, start, body_pos)
-        return {**hs, "qpos": data.qpos, "qvel": data.qvel, "qacc_warmstart": data.qacc_warmstart}
+        data = self._data0.replace(qpos=jnp.asarray(self.mj_model.qpos0, jnp.float32), mocap_pos=hs["mocap_pos"],
+                                   mocap_quat=hs["mocap_quat"], ctrl=hs["ctrl"])
+        data, _ = self._settle[0](model, data, body_pos)
+        hand_qpos = data.qpos
+        for advance in self._settle[1:]:
+            data, _ = advance(model, data, body_pos)
+        return {**hs, "qpos": data.qpos, "qvel": data.qvel, "qacc_warmstart": data.qacc_warmstart,
+                "hand_qpos": hand_qpos}
 
     def step(self, state: State, action: jax.Array) -> State:
         """One env step (= `frame_skip` physics steps) under `action` [4] in [-1, 1]."""

@@ -33,6 +33,7 @@ from robocot_jax.utils.jax_setup import cache_dir
 SCENES_DIR = Path(__file__).resolve().parents[2] / "assets" / "scenes"
 GRIPPER_FILE = "sawyer_gripper.json"
 COMPILER_VERSION = 2  # bump when the compile steps change, to invalidate disk caches
+HAND_RESET_STEPS = 50  # SawyerXYZEnv._reset_hand's env steps of the mocap to hand_init_pos
 
 # Collision bits by role: geoms a, b collide iff (a.contype & b.conaffinity) or (b.contype & a.conaffinity).
 ROLE_BITS = {
@@ -269,11 +270,13 @@ def visual_model(scene: str) -> mujoco.MjModel:
 
 @functools.lru_cache(maxsize=None)
 def hand_reset_state(scene: str, hand_init_pos: tuple[float, float, float], frame_skip: int = 5,
-                     steps: int = 50) -> dict[str, np.ndarray]:
+                     steps: int = HAND_RESET_STEPS) -> dict[str, np.ndarray]:
     """The state MetaWorld's `reset()` leaves: `mj_resetData` then `_reset_hand` (50 mocap steps, fingers open).
 
     Run once with native MuJoCo on MetaWorld's own model, so our reset starts from MetaWorld's exact hand
-    state. Valid while no object touches the hand during those steps (true for MetaWorld's layouts).
+    state. Valid while the episode's moved bodies touch neither the hand nor an object during those steps; tasks
+    whose bodies do rerun them per episode (`Task.settle_steps`, e.g. door-unlock's lever and handle-pull's
+    handle, which push the hand for some reset vectors).
     """
     model = visual_model(scene)
     data = mujoco.MjData(model)

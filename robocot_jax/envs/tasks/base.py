@@ -106,8 +106,9 @@ class Task:
     moved_bodies: ClassVar[tuple[str, ...]] = ()  # bodies whose model pos the reset sets
     moved_sites: ClassVar[tuple[str, ...]] = ()  # sites whose model pos the reset sets (goal markers)
     touch_geom: ClassVar[str | None] = None  # `_get_id_main_object`'s geom, where info reads `touching_main_object`
-    # > 0: MetaWorld's hand reset (this many env steps of it, with any extra steps its reset_model adds) runs with
-    # the episode's moved bodies, which push the objects during it; the env reruns it per episode (`env.reset_to`)
+    # > 0: MetaWorld's hand reset (its 50 env steps, with any extra steps its reset_model adds) runs with the
+    # episode's moved bodies, which push the objects or the hand during it; the env reruns it per episode
+    # (`env.reset_to`), and reads `init_tcp` at the hand reset's end
     settle_steps: ClassVar[int] = 0
 
     hand_init_pos: tuple[float, float, float] = (0.0, 0.6, 0.2)

@@ -2,7 +2,9 @@
 reward v2): push the handle down its slide joint (qpos 9) or lift it up, the housing facing the robot or sideways.
 
 The reset moves the housing (`box`) and sets the handle's joint (-0.001 raised for pressing, -0.1 lowered for
-pulling). Objects are observed as a site with a zero quaternion. MetaWorld quirks kept, since rewards must equal
+pulling). MetaWorld's hand reset runs with the episode's housing in place and the handle at its qpos0; for some
+housings the handle pushes the hand then, so the env reruns it per episode (`Task.settle_steps`). Objects are
+observed as a site with a zero quaternion. MetaWorld quirks kept, since rewards must equal
 MetaWorld's: handle-pull compares the handle's y (`obj[1]`) with its initial *height* for the lifting bonus, and
 its `obj_init_pos` is the random vector itself (the housing's position), handle-pull-side's the handle's centre.
 """
@@ -24,6 +26,7 @@ HANDLE_QPOS = 9
 @dataclasses.dataclass(frozen=True)
 class _HandleTask(Task):
     moved_bodies: ClassVar[tuple[str, ...]] = ("box",)
+    settle_steps: ClassVar[int] = 50  # the hand reset runs with the episode's box, whose handle can push the hand
     handle_qpos: ClassVar[float]  # the reset's `_set_obj_xyz`
     handle_site: ClassVar[str]  # the observed point on the handle
     target_site: ClassVar[str]

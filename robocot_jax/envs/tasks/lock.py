@@ -3,7 +3,9 @@ safe door's lock lever (`lock_link`, hinge qpos 9) down to lock it, or push it s
 
 MetaWorld quirks kept, since resets and rewards must equal MetaWorld's:
   * door-lock's reset steps the physics one env step (`frame_skip` mj_steps) after moving the door, then reads
-    the lock's position for the goal (`settle_steps`);
+    the lock's position for the goal (`settle_steps`); in both, the hand reset runs with the episode's door in
+    place (MetaWorld's reset calls reset_model twice, the second time after `mj_resetData`), and for some doors
+    the lever pushes the hand during it;
   * `init_left_pad` (door-lock) and `obj_init_pos` (door-unlock, the lock body's `xpos`) are live views of the
     current state, so door-lock's reach margin is the current pad-lock distance and door-unlock's ready-to-push
     margin uses the lock's current position;
@@ -82,6 +84,7 @@ class DoorUnlock(_LockTask):
 
     name: ClassVar[str] = "door-unlock-v3"
     metaworld_class: ClassVar[str] = "SawyerDoorUnlockEnvV3"
+    settle_steps: ClassVar[int] = 50  # the hand reset runs with the episode's door, whose lever can push the hand
     lock_site: ClassVar[str] = "lockStartUnlock"
     target_offset: ClassVar[tuple[float, float, float]] = (0.1, -0.04, 0.0)
     goal_low: tuple[float, ...] | None = (0.0, 0.64, 0.21)

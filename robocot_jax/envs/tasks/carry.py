@@ -22,8 +22,8 @@ import numpy as np
 
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs.tasks.base import Sim, Task
-from robocot_jax.envs.tasks.door import xyzw_quat
 from robocot_jax.envs.tasks.pick import redrawn_rand_vec, set_obj_xyz
+from robocot_jax.envs.tasks.poses import xyzw_quat
 
 HOOP_OFFSET = np.array([0.0, -0.083, 0.25])  # basket_goal origin -> hooplink (the goal site's body)
 BASKETBALL_Z = 0.03  # init_config obj_init_pos[2] (float32 in MetaWorld)

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs.tasks.base import Placement, Sim, Task
-from robocot_jax.envs.tasks.poses import geom_pose, xyzw_quat  # noqa: F401 (xyzw_quat: re-exported)
+from robocot_jax.envs.tasks.poses import geom_pose, xyzw_quat
 
 DOOR_QPOS = 9  # doorjoint (qpos and qvel index)
 

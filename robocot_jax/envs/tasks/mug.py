@@ -21,8 +21,8 @@ import numpy as np
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs.tasks.base import Placement, Sim, Task
 from robocot_jax.envs.tasks.carry import grasped_reward
-from robocot_jax.envs.tasks.door import xyzw_quat
 from robocot_jax.envs.tasks.pick import redrawn_rand_vec
+from robocot_jax.envs.tasks.poses import xyzw_quat
 
 MACHINE_OFFSET = np.array([0.0, 0.22, 0.0])  # the coffee machine's origin behind the mug under its spout
 

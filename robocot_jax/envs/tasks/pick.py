@@ -24,7 +24,7 @@ import numpy as np
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs import scene
 from robocot_jax.envs.tasks.base import Placement, Sim, Task
-from robocot_jax.envs.tasks.door import xyzw_quat
+from robocot_jax.envs.tasks.poses import xyzw_quat
 
 OBJ_QPOS = 9
 

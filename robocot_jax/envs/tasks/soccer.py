@@ -21,7 +21,7 @@ import numpy as np
 
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs.tasks.base import Placement, Sim, Task
-from robocot_jax.envs.tasks.door import xyzw_quat
+from robocot_jax.envs.tasks.poses import xyzw_quat
 
 BALL_QPOS = 9  # free joint: qpos 9:12 position, 12:16 quaternion; qvel 9:15
 BALL_Z = 0.03  # init_config obj_init_pos[2]

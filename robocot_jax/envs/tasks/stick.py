@@ -21,8 +21,8 @@ import jax.numpy as jnp
 
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs.tasks.base import Placement, Sim, Task
-from robocot_jax.envs.tasks.door import xyzw_quat
 from robocot_jax.envs.tasks.pick import redrawn_rand_vec
+from robocot_jax.envs.tasks.poses import xyzw_quat
 
 STICK_QPOS, THERMOS_QPOS = 9, 16
 STICK_Z = 0.02  # init_config stick_init_pos[2]

@@ -19,8 +19,8 @@ import jax.numpy as jnp
 
 from robocot_jax.envs import reward_utils as ru
 from robocot_jax.envs.tasks.base import Sim, Task
-from robocot_jax.envs.tasks.door import xyzw_quat
 from robocot_jax.envs.tasks.pick import hand_reset_xpos, redrawn_rand_vec, set_obj_xyz
+from robocot_jax.envs.tasks.poses import xyzw_quat
 
 SWEEP_INTO_GOAL = (0.0, 0.84, 0.02)
 

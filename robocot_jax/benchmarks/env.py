@@ -2,6 +2,7 @@
 
     python -m robocot_jax.bench env --tasks drawer-open-v3 --batch 1 64 --steps 100 --json
     python -m robocot_jax.bench env --backend jax warp --batch 4096 --json     (warp: CUDA GPU + warp-lang)
+    python -m robocot_jax.bench env --backend native warp --colliders primitives   (the scene files' stand-ins)
 
 Env steps are agent steps (each = frame_skip physics steps). Ours: `--steps` steps of `vmap(env.step)`
 under uniform random actions inside one `lax.scan`, timed after compilation (compile time reported
@@ -35,6 +36,9 @@ def add_args(parser) -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--metaworld-steps", type=int, default=1000)
     parser.add_argument("--backend", nargs="+", default=["jax"], help="physics backends to time: jax, native, warp")
+    parser.add_argument("--colliders", default="auto",
+                        help="auto: each backend's own (MetaWorld's geoms on native and warp where the scene lists "
+                             "them, primitives on jax); metaworld; primitives (the scene file's stand-ins)")
     parser.add_argument("--json", action="store_true")
 
 
@@ -57,9 +61,10 @@ def metaworld_steps_per_second(name: str, steps: int, seed: int = 0) -> float:
     return steps / elapsed
 
 
-def ours_steps_per_second(name: str, batch: int, steps: int, repeats: int, backend: str = "jax") -> dict:
+def ours_steps_per_second(name: str, batch: int, steps: int, repeats: int, backend: str = "jax",
+                          colliders: str = "auto") -> dict:
     """(env steps/s, compile seconds) for `batch` envs of our MJX env on physics `backend`."""
-    env = envs.make(name, backend=backend)
+    env = envs.make(name, backend=backend, colliders=colliders)
     step = jax.vmap(env.step)
 
     def rollout(state, key):
@@ -91,7 +96,7 @@ def run(args) -> int:
         raise ValueError(f"--batch, --steps, --repeats, --metaworld-steps must be >= 1; got {args.batch}, "
                          f"{args.steps}, {args.repeats}, {args.metaworld_steps}")
     for backend in args.backend:
-        physics.check_backend(backend)
+        physics.keeps_metaworld_colliders(backend, args.colliders)  # checks both
     names = tasks.resolve_tasks(args.tasks)  # a name that is no MetaWorld task: one line, exit 2 (bench.main)
     device = f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}"
     rows, errors = [], []
@@ -111,7 +116,7 @@ def run(args) -> int:
                       if args.json else f"{name}: not run on {backend}: {why}")
                 continue
             try:
-                ours = ours_steps_per_second(name, batch, args.steps, args.repeats, backend)
+                ours = ours_steps_per_second(name, batch, args.steps, args.repeats, backend, args.colliders)
             except Exception as err:  # one task's fault (a backend's compile, memory) must not end the sweep
                 failed = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:500]
                 errors.append(name)
@@ -119,7 +124,7 @@ def run(args) -> int:
                                   "error": failed}) if args.json else f"{name}: error on {backend}: {failed}",
                       flush=True)
                 continue
-            row = {"task": name, "backend": backend, "batch": batch, "steps": args.steps,
+            row = {"task": name, "backend": backend, "colliders": args.colliders, "batch": batch, "steps": args.steps,
                    "ours_steps_per_s": round(ours["steps_per_s"], 1),
                    "compile_s": round(ours["compile_s"], 1), "metaworld_steps_per_s": round(mw, 1),
                    "ratio": round(ours["steps_per_s"] / mw, 3), "device": device, "jax": jax.__version__}

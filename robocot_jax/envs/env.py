@@ -41,6 +41,7 @@ class EnvConfig:
     partially_observable: bool = False  # True zeroes the goal as MetaWorld's ML benchmarks do
     backend: str = "jax"  # physics: jax (MJX), warp (MJX-Warp, CUDA), native (C MuJoCo, CPU); envs.physics
     native_threads: int = 0  # native backend's worker threads (0: one per core)
+    colliders: str = "auto"  # auto (the backend's), metaworld (native, warp) or primitives; physics.COLLIDERS
 
     def __post_init__(self):
         if self.native_threads < 0:
@@ -48,7 +49,7 @@ class EnvConfig:
         if self.episode_length < 1 or self.frame_skip < 1:
             raise ValueError(f"episode_length and frame_skip must be >= 1, got {self.episode_length}, "
                              f"{self.frame_skip}")
-        physics.check_backend(self.backend)
+        physics.keeps_metaworld_colliders(self.backend, self.colliders)  # checks both
 
 
 @struct.dataclass
@@ -73,8 +74,9 @@ class MetaWorldEnv:
             raise ValueError(f"episode_length {config.episode_length} exceeds {task.name}'s max_path_length "
                              f"{task.max_path_length}")
         self.task, self.config = task, config
+        own_colliders = physics.keeps_metaworld_colliders(config.backend, config.colliders)
         self.mj_model = scene.physics_model(task.scene, margin_shells=physics.needs_margin_shells(config.backend),
-                                            metaworld_colliders=physics.keeps_metaworld_colliders(config.backend))
+                                            metaworld_colliders=own_colliders)
         self.visual_model = scene.visual_model(task.scene)
         self.mjx_model = physics.put_model(self.mj_model, config.backend)
         self._data0 = physics.make_data(self.mj_model, config.backend)

@@ -3,7 +3,8 @@
 Backends: `"jax"` is MJX's JAX implementation (CPU and GPU); `"warp"` is MJX-Warp (CUDA GPU, see
 `physics_warp.py`); `"native"` steps the same compiled scene in C MuJoCo through a host callback (CPU, see
 `physics_native.py`; its mjx.Model/Data are the JAX ones, used for kinematics). Scenes whose file asks for it
-step MetaWorld's own colliders on `native` and `warp` (`keeps_metaworld_colliders`), the primitives on `jax`.
+step MetaWorld's own colliders on `native` and `warp` (`keeps_metaworld_colliders`), the primitives on `jax`
+(the env option `colliders` picks either where the backend allows).
 """
 
 from __future__ import annotations
@@ -45,12 +46,22 @@ def needs_margin_shells(backend: str) -> bool:
     return check_backend(backend) != "native"
 
 
-def keeps_metaworld_colliders(backend: str) -> bool:
+COLLIDERS = ("auto", "metaworld", "primitives")
+
+
+def keeps_metaworld_colliders(backend: str, colliders: str = "auto") -> bool:
     """Whether `backend` steps MetaWorld's own model for scenes that ask for it (`scene.physics_model`).
 
     C MuJoCo (`native`) and MJX-Warp (`warp`) collide meshes and cylinders; MJX's JAX implementation does not.
+    `colliders` overrides the backend's choice: "metaworld" (not on `jax`) or "primitives" (the scene file's
+    stand-ins, which every backend can step: e.g. to tell a backend's contacts from MetaWorld's geometry).
     """
-    return check_backend(backend) != "jax"
+    if colliders not in COLLIDERS:
+        raise ValueError(f"colliders {colliders!r} is not supported; choose one of {COLLIDERS}")
+    if colliders == "metaworld" and check_backend(backend) == "jax":
+        raise ValueError("colliders 'metaworld' needs a backend that collides meshes and cylinders (native, warp); "
+                         "jax steps the scene's primitives")
+    return check_backend(backend) != "jax" if colliders == "auto" else colliders == "metaworld"
 
 
 def _without_collisions(mj_model: mujoco.MjModel) -> mujoco.MjModel:

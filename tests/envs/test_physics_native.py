@@ -111,3 +111,37 @@ def test_native_backend_keeps_metaworld_box_sizes():
     grown = mjx_env.mj_model.geom_gap > 0
     assert grown.any() and not (native.mj_model.geom_gap > 0).any()
     np.testing.assert_allclose(mjx_env.mj_model.geom_size[grown], native.mj_model.geom_size[grown] + 0.001)
+
+
+def test_colliders_option_picks_metaworld_geoms_or_the_primitives_and_refuses_what_cannot_run():
+    """button-press-v3's scene lists MetaWorld's own colliders: `native` steps them (meshes, cylinders) by default,
+    `colliders="primitives"` gives the scene file's stand-ins (the `jax` model, without margin shells on native)."""
+    from robocot_jax import envs
+
+    def kinds(env):
+        m = env.mj_model
+        return {int(t) for t, c in zip(m.geom_type, m.geom_contype | m.geom_conaffinity) if c}
+
+    own = envs.make("button-press-v3", backend="native")
+    stand_ins = envs.make("button-press-v3", backend="native", colliders="primitives")
+    assert {mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_CYLINDER} <= kinds(own)
+    assert not {mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_CYLINDER} & kinds(stand_ins)
+    assert kinds(stand_ins) == kinds(envs.make("button-press-v3", backend="jax"))
+    assert not (stand_ins.mj_model.geom_gap > 0).any()
+    assert envs.make("button-press-v3", backend="native", colliders="metaworld").mj_model.ngeom == own.mj_model.ngeom
+    with pytest.raises(ValueError, match="colliders 'metaworld' needs a backend .*native, warp"):
+        envs.make("button-press-v3", backend="jax", colliders="metaworld")
+    with pytest.raises(ValueError, match=r"colliders 'mesh' is not supported; choose one of \('auto', 'metaworld'"):
+        envs.make("button-press-v3", backend="native", colliders="mesh")
+
+
+def test_check_and_bench_refuse_colliders_a_backend_cannot_step_in_one_line(capsys):
+    from robocot_jax import bench
+    from robocot_jax.envs.metaworld import check
+
+    assert check.main(["--tasks", "reach-v3", "--physics", "jax", "--colliders", "metaworld"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: colliders 'metaworld' needs") and "\n" not in err
+    assert bench.main(["env", "--tasks", "reach-v3", "--backend", "jax", "--colliders", "metaworld"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "colliders 'metaworld' needs" in err and "\n" not in err

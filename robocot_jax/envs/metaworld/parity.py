@@ -33,25 +33,35 @@ def _batched(env: Any):
     return jax.jit(jax.vmap(env.reset_to)), jax.jit(jax.vmap(env.step))
 
 
-def run_policy(env: Any, rand_vecs: np.ndarray, policy, steps: int) -> dict[str, np.ndarray]:
-    """`_run_chunk` over CHUNK-sized pieces of `rand_vecs`; `policy(i, t, obs)` gets the global episode index."""
+def run_policy(env: Any, rand_vecs: np.ndarray, policy, steps: int,
+               until_success: bool = False) -> dict[str, np.ndarray]:
+    """`_run_chunk` over CHUNK-sized pieces of `rand_vecs`; `policy(i, t, obs)` gets the global episode index.
+
+    `until_success=True` stops each chunk once all its episodes have succeeded and returns `first_success` only
+    (MetaWorld's side of `expert_success` stops at success too; the steps after it change nothing read).
+    """
+    keys = ("first_success",) if until_success else ("first_success", "hand", "reward")
     parts = [_run_chunk(env, vecs, lambda i, t, o, s=start: policy(s + i, t, o) if s + i < len(rand_vecs)
-                        else np.zeros(4, np.float32), steps) | {"valid": valid}
+                        else np.zeros(4, np.float32), steps, valid if until_success else 0) | {"valid": valid}
              for start, vecs, valid in _chunks(np.asarray(rand_vecs))]
-    return {k: np.concatenate([p[k][:p["valid"]] for p in parts]) for k in ("first_success", "hand", "reward")}
+    return {k: np.concatenate([p[k][:p["valid"]] for p in parts]) for k in keys}
 
 
-def _run_chunk(env: Any, rand_vecs: np.ndarray, policy, steps: int) -> dict[str, np.ndarray]:
+def _run_chunk(env: Any, rand_vecs: np.ndarray, policy, steps: int, stop_after_success_of: int = 0) -> dict:
     """Drive our env from `rand_vecs` [N, d] with a numpy policy (obs [39] -> action [4]) for `steps`.
 
     Returns per-episode `first_success` (env step of the first success, -1 if none), the hand
-    trajectory `hand` [N, steps + 1, 3] (obs[:3], starting at reset) and `reward` [N, steps].
+    trajectory `hand` [N, steps + 1, 3] (obs[:3], starting at reset) and `reward` [N, steps]. With
+    `stop_after_success_of=k > 0` the loop ends once the first k episodes (the chunk's unpadded ones) have all
+    succeeded; then `hand` and `reward` are shorter.
     """
     reset, step = _batched(env)
     state = reset(jnp.asarray(rand_vecs, jnp.float32))
     first = np.full(len(rand_vecs), -1)
     hands, rewards = [np.asarray(state.obs[:, :3])], []
     for t in range(steps):
+        if stop_after_success_of and (first[:stop_after_success_of] > 0).all():
+            break
         obs = np.asarray(state.obs, dtype=np.float64)
         actions = np.stack([policy(i, t, o) for i, o in enumerate(obs)]).astype(np.float32)
         state = step(state, jnp.asarray(actions))
@@ -65,7 +75,7 @@ def _run_chunk(env: Any, rand_vecs: np.ndarray, policy, steps: int) -> dict[str,
 def expert_success(env: Any, ref_env: Any, rand_vecs: np.ndarray, steps: int = 500) -> dict[str, Any]:
     """MetaWorld's scripted expert in our env and in MetaWorld's, from the same random vectors."""
     expert = reference.expert_policy(env.task.name)
-    ours = run_policy(env, rand_vecs, lambda i, t, o: expert(o), steps)["first_success"]
+    ours = run_policy(env, rand_vecs, lambda i, t, o: expert(o), steps, until_success=True)["first_success"]
     theirs = np.array([reference.run_reference_expert(ref_env, v, steps)[1] for v in rand_vecs])
     return {"ours": float(np.mean(ours > 0)), "metaworld": float(np.mean(theirs > 0)),
             "ours_steps": ours.tolist(), "metaworld_steps": theirs.tolist()}

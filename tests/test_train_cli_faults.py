@@ -276,7 +276,7 @@ def test_bench_env_rows_come_under_a_header(monkeypatch, capsys):
 
     monkeypatch.setattr(env_bench, "metaworld_steps_per_second", lambda name, steps: 100.0)  # made-up timings:
     monkeypatch.setattr(env_bench, "ours_steps_per_second",  # the table's form is under test, not the env
-                        lambda name, batch, steps, repeats, backend: {"steps_per_s": 250.0, "compile_s": 1.0})
+                        lambda name, batch, steps, repeats, backend, colliders: {"steps_per_s": 250.0, "compile_s": 1.0})
     assert bench.main(["env", "--tasks", "drawer-open-v3", "--batch", "1", "4", "--backend", "native"]) == 0
     out, err = capsys.readouterr()
     lines = out.splitlines()

@@ -22,6 +22,7 @@ import numpy as np
 from robocot_jax import envs
 from robocot_jax.envs import physics, tasks
 from robocot_jax.envs.metaworld import reference
+from robocot_jax.utils.errors import first_line
 from robocot_jax.utils.jax_setup import enable_compilation_cache
 
 HEADER = (f"{'task':26s} {'backend':7s} {'batch':>6s} {'ours env steps/s':>17s} {'metaworld steps/s':>17s} "
@@ -118,7 +119,7 @@ def run(args) -> int:
             try:
                 ours = ours_steps_per_second(name, batch, args.steps, args.repeats, backend, args.colliders)
             except Exception as err:  # one task's fault (a backend's compile, memory) must not end the sweep
-                failed = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:500]
+                failed = first_line(err, limit=500)
                 errors.append(name)
                 print(json.dumps({"task": name, "backend": backend, "batch": batch, "status": "error",
                                   "error": failed}) if args.json else f"{name}: error on {backend}: {failed}",

@@ -15,6 +15,8 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
+from robocot_jax.utils.errors import first_line
+
 
 class Checkpointer:
     def __init__(self, directory: str | Path, keep: int):
@@ -70,12 +72,6 @@ class Checkpointer:
 
     def close(self) -> None:
         self.manager.close()
-
-
-def first_line(err: BaseException, limit: int = 160) -> str:
-    """`Type: message` of an exception, first line only, at most `limit` characters."""
-    text = f"{type(err).__name__}: {str(err).strip().splitlines()[0] if str(err).strip() else ''}"
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def set_aside(directory: str | Path, step: int, to: str | Path) -> Path:

@@ -27,6 +27,7 @@ from robocot_jax import envs
 from robocot_jax.envs import tasks
 from robocot_jax.envs.metaworld import parity, reference
 from robocot_jax.envs.physics import keeps_metaworld_colliders
+from robocot_jax.utils.errors import first_line
 from robocot_jax.utils.jax_setup import enable_compilation_cache, setup_rendering
 
 THRESHOLDS = {"expert": 0.9, "expert_below_metaworld": 0.05, "reset_obs": 1e-3, "hand_mm": 5.0, "pixels": 2.0}
@@ -99,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                                  args.colliders)
             except Exception as err:  # one task's fault (a backend's compile, a scene) must not end the sweep
                 row = {"task": name, "physics": args.physics, "status": "error", "passed": False,
-                       "error": f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:500]}
+                       "error": first_line(err, limit=500)}
         rows.append(row)
         if args.json:
             print(json.dumps(row), flush=True)

@@ -106,7 +106,8 @@ def test_a_new_run_never_writes_into_a_used_folder(tmp_path, capsys):
     assert snapshot(out) == before
     short = [a if a != "800" else "80" for a in FRAMES_800]
     assert train.main([*short, "--out", str(out), "--overwrite", "--video", "false"]) == 0
-    assert [r["frame"] for r in _rows(out / "train.jsonl")] == [40, 80] and not list(out.rglob("*999*"))
+    assert [r["frame"] for r in _rows(out / "train.jsonl")] == [40, 80]
+    assert not (out / "videos" / "eval_00000999.mp4").exists()  # by name: checkpoint files have random hex names
     assert (out / "notes.txt").read_text() == "mine"
 
 
